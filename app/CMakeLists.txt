@@ -1,0 +1,14 @@
+# The osteon command-line tool: one cmd_<name>.cpp per subcommand, main.cpp maps errors to exit codes.
+string(REPLACE ";" "\\n" OSTEON_DEP_VERSIONS_TEXT "${OSTEON_DEP_VERSIONS}")
+configure_file(build_info.h.in "${CMAKE_CURRENT_BINARY_DIR}/generated/build_info.h" @ONLY)
+
+add_executable(osteon
+  main.cpp
+  cli_common.cpp
+  cmd_convert.cpp
+  cmd_info.cpp)
+target_include_directories(osteon PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated" .)
+target_link_libraries(osteon PRIVATE
+  osteon_options osteon_warnings
+  osteon::core
+  CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -1,0 +1,36 @@
+#include "cli.h"
+
+#include "osteon/core/error.h"
+
+#include <CLI/CLI.hpp>
+
+#include <iostream>
+
+namespace osteon::cli {
+
+void add_input_options(CLI::App& command, InputOptions& options) {
+  command.add_option("--unit", options.unit,
+                     "Length unit of the input coordinates: um, mm, cm or m (scaled to mm on read)")
+      ->capture_default_str();
+  command.add_option("--format", options.format,
+                     "Read as this format (ply, obj, stl, off, xyz, pcd) instead of detecting it");
+}
+
+ReadOptions to_read_options(const InputOptions& options) {
+  ReadOptions read;
+  const auto unit = parse_length_unit(options.unit);
+  if (!unit) throw InvalidInput("--unit must be one of um, mm, cm, m; got '" + options.unit + "'");
+  read.scale_to_mm = mm_per_unit(*unit);
+  if (!options.format.empty()) {
+    read.format = parse_file_format(options.format);
+    if (!read.format) {
+      throw InvalidInput("--format must be one of ply, obj, stl, off, xyz, pcd; got '" +
+                         options.format + "'");
+    }
+  }
+  return read;
+}
+
+void print_warning(const std::string& message) { std::cerr << "osteon: warning: " << message << '\n'; }
+
+}  // namespace osteon::cli

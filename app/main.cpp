@@ -1,0 +1,42 @@
+// osteon: validation and morphometrics of bone surface reconstructions.
+// main() only wires subcommands and maps exceptions to exit codes:
+// 0 success, 1 bad input or failed run (osteon::Error), 2 usage error, 70 internal error.
+#include "build_info.h"
+#include "cli.h"
+
+#include "osteon/core/error.h"
+
+#include <CLI/CLI.hpp>
+
+#include <exception>
+#include <iostream>
+
+int main(int argc, char** argv) {
+  CLI::App app{"osteon: validated scan-to-remesh reconstruction and morphometrics of human bones.\n"
+               "All lengths are millimetres. Run 'osteon <command> --help' for one command.",
+               "osteon"};
+  app.set_version_flag("--version",
+                       std::string("osteon " OSTEON_VERSION_STRING " (" OSTEON_BUILD_TYPE ")\n"
+                                   "built with:\n  ") +
+                           [] {
+                             std::string deps = OSTEON_DEPENDENCY_VERSIONS, out;
+                             for (char c : deps) out += (c == '\n') ? std::string("\n  ") : std::string(1, c);
+                             return out;
+                           }());
+  app.require_subcommand(1);
+  osteon::cli::add_info(app);
+  osteon::cli::add_convert(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);  // prints help, version or the usage error
+    return code == 0 ? 0 : 2;
+  } catch (const osteon::Error& e) {
+    std::cerr << "osteon: error: " << e.what() << '\n';
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "osteon: internal error: " << e.what() << '\n';
+    return 70;
+  }
+  return 0;
+}

@@ -1,0 +1,39 @@
+// osteon (private): one reader and one writer per format, dispatched by io.cpp.
+//
+// Readers take the whole file in memory and the path for messages; they return vertices in
+// file units (io.cpp applies ReadOptions::scale_to_mm) and must throw FileError (never crash,
+// hang, or allocate more than the bytes can hold) on any malformed input.
+// Writers return the file's bytes; io.cpp writes them atomically.
+#pragma once
+
+#include "osteon/core/io.h"
+#include "osteon/core/mesh.h"
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace osteon::detail {
+
+GeometryData read_ply(std::string_view bytes, const std::string& path);
+GeometryData read_obj(std::string_view bytes, const std::string& path);
+GeometryData read_stl(std::string_view bytes, const std::string& path);
+GeometryData read_off(std::string_view bytes, const std::string& path);
+GeometryData read_xyz(std::string_view bytes, const std::string& path);
+/// PCL's reader needs a file on disk.
+GeometryData read_pcd_file(const std::string& path);
+
+std::string write_ply(const TriMesh& mesh, Encoding encoding, const std::vector<std::string>& comments);
+std::string write_obj(const TriMesh& mesh, const std::vector<std::string>& comments);
+std::string write_stl(const TriMesh& mesh, Encoding encoding, const std::vector<std::string>& comments);
+std::string write_off(const TriMesh& mesh, const std::vector<std::string>& comments);
+/// "x y z [nx ny nz]" per line; faces are not representable and are dropped.
+std::string write_xyz(const TriMesh& mesh, const std::vector<std::string>& comments);
+/// Writes a binary PCD through PCL at `path` (io.cpp passes a temporary path and renames it).
+void write_pcd_file(const std::string& path, const TriMesh& points, Encoding encoding);
+
+/// Shortest decimal that round-trips (std::to_chars), locale-independent; for every text writer.
+void append_number(std::string& out, double value);
+void append_number(std::string& out, std::int64_t value);
+
+}  // namespace osteon::detail

@@ -1,0 +1,9 @@
+// PLACEHOLDER (to be replaced): lets the tree build while this file is written.
+#include "detail/formats.h"
+#include "osteon/core/error.h"
+#include "osteon/core/range_grid.h"
+#include "osteon/core/topology.h"
+namespace osteon::detail {
+GeometryData read_stl(std::string_view, const std::string& path) { throw FileError(path, "", "not yet"); }
+std::string write_stl(const TriMesh&, Encoding, const std::vector<std::string>&) { throw Error("not yet"); }
+}

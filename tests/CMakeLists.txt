@@ -1,0 +1,28 @@
+# One test executable per library (link time on 2 cores), discovered by ctest.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Where tests find bundled fixtures and the shared data folder (tests skip when it is absent).
+set(OSTEON_FIXTURES_DIR "${PROJECT_SOURCE_DIR}/fixtures")
+get_filename_component(OSTEON_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+
+function(osteon_add_test_executable name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_include_directories(${name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/support")
+  target_link_libraries(${name} PRIVATE osteon_options osteon_warnings ${ARG_DEPS} GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    OSTEON_FIXTURES_DIR="${OSTEON_FIXTURES_DIR}"
+    OSTEON_SHARED_DATA_DIR="${OSTEON_SHARED_DATA_DIR}"
+    OSTEON_CLI_PATH="$<TARGET_FILE:osteon>")
+  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST
+    WORKING_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}")
+endfunction()
+
+osteon_add_test_executable(osteon_core_tests
+  SOURCES
+    core/error_test.cpp
+    core/io_test.cpp
+    core/rng_test.cpp
+    core/validate_test.cpp
+  DEPS osteon::core)
