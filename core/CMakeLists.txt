@@ -3,6 +3,7 @@ osteon_add_library(core
   SOURCES
     src/atomic_file.cpp
     src/error.cpp
+    src/hash.cpp
     src/io.cpp
     src/mesh.cpp
     src/obj_io.cpp
@@ -19,4 +20,4 @@ osteon_add_library(core
     src/xyz_io.cpp
   PUBLIC_DEPS Eigen3::Eigen
   # PCL only for PCD, and only inside src/pcd_bridge.cpp.
-  PRIVATE_DEPS osteon_pcl)
+  PRIVATE_DEPS osteon_pcl OpenSSL::Crypto)

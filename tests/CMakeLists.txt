@@ -22,7 +22,9 @@ endfunction()
 osteon_add_test_executable(osteon_core_tests
   SOURCES
     core/error_test.cpp
+    core/hash_test.cpp
     core/io_test.cpp
     core/rng_test.cpp
+    core/topology_test.cpp
     core/validate_test.cpp
   DEPS osteon::core)
