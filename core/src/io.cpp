@@ -139,7 +139,14 @@ FileFormat choose_format(std::string_view bytes, std::uint64_t size, const std::
 void finish(GeometryData& data, const std::string& path, std::uint64_t size, double scale) {
   data.info.path = path;
   data.info.size_bytes = static_cast<std::int64_t>(size);
-  if (scale != 1.0) data.mesh.V *= scale;
+  if (scale != 1.0) {
+    data.mesh.V *= scale;
+    // A huge but finite coordinate can overflow once scaled; validate() would reject it later,
+    // but only the reader knows the file, so say it here.
+    if (!data.mesh.V.allFinite()) {
+      throw FileError(path, "", "coordinates overflow to infinity when scaled to millimetres");
+    }
+  }
   if (data.mesh.V.rows() > 0) {
     if (auto warning = unit_diagnostic(bounding_box(data.mesh.V), path)) {
       data.diagnostics.push_back(*warning);
