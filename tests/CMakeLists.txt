@@ -28,3 +28,14 @@ osteon_add_test_executable(osteon_core_tests
     core/topology_test.cpp
     core/validate_test.cpp
   DEPS osteon::core)
+
+# The command-line tool, run as a user would run it.
+osteon_add_test_executable(osteon_cli_tests
+  SOURCES
+    app/cli_test.cpp
+  DEPS osteon::core nlohmann_json::nlohmann_json)
+add_dependencies(osteon_cli_tests osteon)
+
+# Public headers stay light (STYLE.md B12).
+add_test(NAME header_hygiene
+  COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/header_hygiene.cmake)
