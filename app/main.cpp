@@ -1,6 +1,6 @@
 // osteon: validation and morphometrics of bone surface reconstructions.
 // main() only wires subcommands and maps exceptions to exit codes:
-// 0 success, 1 bad input or failed run (osteon::Error), 2 usage error, 70 internal error.
+// 0 success, 1 bad input or usage (one line on stderr), 2 internal failure.
 #include "build_info.h"
 #include "cli.h"
 
@@ -28,15 +28,19 @@ int main(int argc, char** argv) {
   osteon::cli::add_convert(app);
   try {
     app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);  // prints help, version or the usage error
-    return code == 0 ? 0 : 2;
+    std::cerr << "osteon: usage error: " << e.what() << " (see 'osteon --help')\n";
+    return 1;
   } catch (const osteon::Error& e) {
     std::cerr << "osteon: error: " << e.what() << '\n';
     return 1;
   } catch (const std::exception& e) {
     std::cerr << "osteon: internal error: " << e.what() << '\n';
-    return 70;
+    return 2;
   }
   return 0;
 }

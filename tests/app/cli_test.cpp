@@ -33,10 +33,13 @@ TEST(Cli, HelpListsSubcommands) {
   EXPECT_EQ(run_osteon("info --help").exit_code, 0);
 }
 
-TEST(Cli, UsageErrorIsExitCode2) {
-  EXPECT_EQ(run_osteon("").exit_code, 2);
-  EXPECT_EQ(run_osteon("info").exit_code, 2);  // missing FILE
-  EXPECT_EQ(run_osteon("no-such-command").exit_code, 2);
+TEST(Cli, UsageErrorIsExitCode1WithOneLine) {
+  for (const char* args : {"", "info", "no-such-command", "info a.ply --no-such-flag"}) {
+    const auto r = run_osteon(args);
+    EXPECT_EQ(r.exit_code, 1) << args;
+    EXPECT_EQ(line_count(r.err), 1u) << args << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("osteon: usage error: ", 0), 0u) << r.err;
+  }
 }
 
 TEST(CliInfo, MissingFileIsOneClearLine) {
