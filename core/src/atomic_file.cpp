@@ -18,16 +18,16 @@ namespace {
 
 std::string errno_text() { return std::strerror(errno); }
 
-// A name unique to this process and call, in the target's folder so that rename is atomic.
-std::string temporary_sibling(const std::string& path) {
-  static std::atomic<unsigned> counter{0};
-  return path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
-}
-
 }  // namespace
 
+// In the target's folder, so that the final rename is atomic.
+std::string unique_temporary_sibling(const std::string& path, const std::string& suffix) {
+  static std::atomic<unsigned> counter{0};
+  return path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++) + suffix;
+}
+
 void write_file_atomically(const std::string& path, std::string_view bytes) {
-  const std::string temp = temporary_sibling(path);
+  const std::string temp = unique_temporary_sibling(path);
   const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) throw FileError(path, "", "cannot create output file: " + errno_text());
   std::size_t written = 0;

@@ -16,7 +16,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
 namespace osteon {
 namespace {
@@ -42,6 +41,8 @@ std::string_view first_content_line(std::string_view bytes) {
     const std::size_t first = line.find_first_not_of(" \t\r");
     if (first != std::string_view::npos) {
       line.remove_prefix(first);
+      // CRLF files: "g\r" must compare equal to the keyword "g".
+      while (!line.empty() && line.back() == '\r') line.remove_suffix(1);
       if (!starts_with(line, "#") && !starts_with(line, "//")) return line;
     }
     pos = end + 1;
@@ -86,7 +87,12 @@ std::optional<FileFormat> sniff(std::string_view bytes, std::uint64_t total_size
     std::memcpy(&count, bytes.data() + 80, 4);
     if (total_size == 84 + 50ull * count) return FileFormat::Stl;
   }
-  if (starts_with(bytes, "solid") && bytes.find("facet") != std::string_view::npos) return FileFormat::Stl;
+  // Ascii STL: "solid" in any case after leading blanks (some CAD exporters write "SOLID").
+  const std::size_t first_char = bytes.find_first_not_of(" \t\r\n");
+  if (first_char != std::string_view::npos && lower(bytes.substr(first_char, 5)) == "solid" &&
+      lower(bytes.substr(first_char, 4096)).find("facet") != std::string::npos) {
+    return FileFormat::Stl;
+  }
   const std::string_view line = first_content_line(bytes);
   if (is_off_magic(line)) return FileFormat::Off;
   if (bytes.find("\nFIELDS ") != std::string_view::npos &&
@@ -97,7 +103,10 @@ std::optional<FileFormat> sniff(std::string_view bytes, std::uint64_t total_size
   static constexpr std::array<std::string_view, 9> obj_keywords = {
       "v ", "vn ", "vt ", "f ", "o ", "g ", "mtllib ", "usemtl ", "s "};
   for (std::string_view keyword : obj_keywords) {
-    if (starts_with(line, keyword) || line == keyword.substr(0, keyword.size() - 1)) {
+    const std::string_view bare = keyword.substr(0, keyword.size() - 1);
+    // Some exporters separate with tabs ("v\t1\t2\t3").
+    if (starts_with(line, keyword) || line == bare ||
+        (starts_with(line, bare) && line.size() > bare.size() && line[bare.size()] == '\t')) {
       return FileFormat::Obj;
     }
   }
@@ -130,8 +139,14 @@ GeometryData dispatch_read(std::string_view bytes, const std::string& path, File
 
 FileFormat choose_format(std::string_view bytes, std::uint64_t size, const std::string& path) {
   if (size == 0) throw FileError(path, "", "file is empty");
-  if (auto sniffed = sniff(bytes, size)) return *sniffed;
-  if (auto by_extension = format_from_extension(path)) return *by_extension;
+  const std::optional<FileFormat> by_extension = format_from_extension(path);
+  if (auto sniffed = sniff(bytes, size)) {
+    // A line of numbers is the weakest evidence: an OFF file without its optional keyword starts
+    // with the counts line "nv nf ne", which looks like a point. Let ".off" decide that case.
+    if (*sniffed == FileFormat::Xyz && by_extension == FileFormat::Off) return FileFormat::Off;
+    return *sniffed;
+  }
+  if (by_extension) return *by_extension;
   throw FileError(path, "", "unknown file format: the content is not PLY, OBJ, STL, OFF, PCD or "
                             "a text point list, and the extension does not say");
 }
@@ -175,7 +190,7 @@ void write_any(const std::string& path, const TriMesh& mesh, const WriteOptions&
   const FileFormat format = output_format(path, options);
   if (format == FileFormat::Pcd) {
     // PCL writes to a path itself: give it a temporary sibling, then rename into place.
-    const std::string temp = path + ".tmp." + std::to_string(::getpid()) + ".pcd";
+    const std::string temp = unique_temporary_sibling(path, ".pcd");
     try {
       detail::write_pcd_file(temp, mesh, options.encoding);
     } catch (...) {
