@@ -11,6 +11,7 @@ include(cmake/ProjectSettings.cmake)
 include(cmake/Dependencies.cmake)
 
 add_subdirectory(core)
+add_subdirectory(sim)
 add_subdirectory(app)
 
 if(OSTEON_BUILD_TESTS)

@@ -6,9 +6,11 @@ add_executable(osteon
   main.cpp
   cli_common.cpp
   cmd_convert.cpp
-  cmd_info.cpp)
+  cmd_info.cpp
+  cmd_scan_sim.cpp)
 target_include_directories(osteon PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated" .)
 target_link_libraries(osteon PRIVATE
   osteon_options osteon_warnings
   osteon::core
+  osteon::sim
   CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -1,0 +1,62 @@
+// osteon::sim: the files of a simulated scan (pass PLYs, truth PLYs, truth.json) and the
+// landmark CSV the scanner can carry into every pass frame. docs/sim.md gives the schema.
+#pragma once
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "osteon/core/mesh.h"
+#include "osteon/sim/virtual_scanner.h"
+
+namespace osteon::sim {
+
+/// Landmarks from CSV text: a header line (e.g. "name,x,y,z"), then one `name,x,y,z` line per
+/// landmark; blank lines and lines starting with '#' are skipped, fields may be surrounded by
+/// blanks, a name may be double-quoted ("a,b" with "" for a quote). Coordinates are multiplied
+/// by scale_to_mm (the mesh's unit). Throws FileError naming `name` and the line for a missing
+/// or extra column, a bad or non-finite number, an empty or repeated name, or no landmark.
+LandmarkSet parse_landmarks_csv(std::string_view text, const std::string& name, double scale_to_mm = 1.0);
+/// The same from a file; throws FileError if it cannot be read.
+LandmarkSet read_landmarks_csv(const std::string& path, double scale_to_mm = 1.0);
+
+/// The truth of one pass as a point set (the pass frame): P = the noise-free hits (the normals
+/// are those of the scan file, same order), and scalar fields label, surface, view, source_face, beam_offset_mm and
+/// ray_id (ray ids are below 2^53, so exact as doubles).
+PointCloud truth_point_cloud(const ScanPass& pass);
+
+/// What the files record about the run besides the simulation itself.
+struct ScanFilesOptions {
+  std::string input_mesh_path;       ///< recorded in truth.json; never overwritten
+  std::string input_unit = "mm";     ///< unit the input coordinates were given in (recorded)
+  std::string landmarks_path;        ///< recorded in truth.json; never overwritten; may be empty
+  std::string generator = "osteon";  ///< tool name and version, recorded in truth.json
+};
+
+struct ScanFiles {
+  std::vector<std::string> scan_paths;   ///< DIR/pass1.ply, DIR/pass2.ply, ...
+  std::vector<std::string> truth_paths;  ///< DIR/pass1_truth.ply, ...
+  std::string truth_json_path;           ///< DIR/truth.json
+};
+
+/// The paths write_scan_files uses for n_passes passes in `dir` (nothing is touched).
+ScanFiles scan_file_paths(const std::string& dir, int n_passes);
+
+/// Throws InvalidInput if an output of write_scan_files(dir, ...) with n_passes passes would
+/// replace the input mesh or landmark file named in `files` (same path, or the same file through
+/// a link). Call it before the simulation to fail fast; write_scan_files calls it again.
+void check_outputs_spare_inputs(const std::string& dir, int n_passes, const ScanFilesOptions& files);
+
+/// The text of truth.json (schema "osteon.scan_sim.truth/1", fixed key order, see docs/sim.md).
+/// It holds no timing and no thread count, so that one seed gives identical bytes on every run.
+std::string scan_truth_json(const ScanSimResult& result, const ScanSimOptions& options,
+                            const LandmarkSet& landmarks, const ScanFilesOptions& files);
+
+/// Writes the pass scans (binary little-endian PLY with normals, no labels), the truth point
+/// sets and truth.json into `dir` (created if missing), each file atomically.
+/// Throws InvalidInput before writing anything if an output would replace the input mesh or
+/// landmark file, FileError if `dir` is not a folder or a write fails.
+ScanFiles write_scan_files(const std::string& dir, const ScanSimResult& result, const ScanSimOptions& options,
+                           const LandmarkSet& landmarks, const ScanFilesOptions& files);
+
+}  // namespace osteon::sim
