@@ -20,4 +20,5 @@ osteon_add_library(core
     src/xyz_io.cpp
   PUBLIC_DEPS Eigen3::Eigen
   # PCL only for PCD, and only inside src/pcd_bridge.cpp.
-  PRIVATE_DEPS osteon_pcl OpenSSL::Crypto)
+  # TBB: the PLY reader and writer fill fixed-size records in parallel (ply_reader.cpp).
+  PRIVATE_DEPS osteon_pcl OpenSSL::Crypto TBB::tbb)

@@ -24,10 +24,25 @@ osteon_add_test_executable(osteon_core_tests
     core/error_test.cpp
     core/hash_test.cpp
     core/io_test.cpp
+    core/obj_test.cpp
+    core/off_test.cpp
+    core/pcd_test.cpp
+    core/ply_test.cpp
+    core/range_grid_test.cpp
     core/rng_test.cpp
+    core/stl_test.cpp
     core/topology_test.cpp
     core/validate_test.cpp
+    core/xyz_test.cpp
   DEPS osteon::core)
+
+# Analytic shapes and the virtual scanner (its CLI test runs the osteon executable).
+osteon_add_test_executable(osteon_sim_tests
+  SOURCES
+    sim/analytic_shapes_test.cpp
+    sim/virtual_scanner_test.cpp
+  DEPS osteon::sim osteon::core TBB::tbb nlohmann_json::nlohmann_json)
+add_dependencies(osteon_sim_tests osteon)
 
 # The command-line tool, run as a user would run it.
 osteon_add_test_executable(osteon_cli_tests

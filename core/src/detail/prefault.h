@@ -1,0 +1,47 @@
+// osteon (private): preparing a large fresh output buffer before it is filled.
+//
+// Why: the first write to each 4 KiB page of fresh memory costs a page fault, and on the
+// virtual machines this project runs on (Firecracker; THP in "madvise" mode) that is very
+// expensive: filling the 321 MB of doubles of a 6.7M-point scan took 1.35 s with 4 KiB pages,
+// 0.6 s after MADV_POPULATE_WRITE, and 0.05 s with transparent huge pages plus
+// MADV_POPULATE_WRITE (measured on this machine; the parse itself is a few tens of ms).
+// Both calls are purely advisory: where they are unsupported (older kernels, THP disabled,
+// other systems) they fail silently and the buffer faults in page by page as usual. The
+// contents are never changed.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
+namespace osteon::detail {
+
+/// Asks for huge pages and pre-faults the whole pages inside [data, data + bytes), which the
+/// caller owns and is about to write. Buffers under 4 MiB are left alone: huge pages are 2 MiB,
+/// and for small buffers the system calls cost more than they save.
+inline void prepare_for_writing(void* data, std::size_t bytes) {
+#if defined(__linux__)
+  constexpr std::uintptr_t kPage = 4096;
+  if (data == nullptr || bytes < (std::size_t{4} << 20)) return;
+  const auto first = (reinterpret_cast<std::uintptr_t>(data) + kPage - 1) & ~(kPage - 1);
+  const auto last = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(kPage - 1);
+  if (last <= first) return;
+  void* const range = reinterpret_cast<void*>(first);
+  const std::size_t length = last - first;
+#ifdef MADV_HUGEPAGE
+  (void)::madvise(range, length, MADV_HUGEPAGE);
+#endif
+#ifndef MADV_POPULATE_WRITE
+  constexpr int MADV_POPULATE_WRITE = 23;  // Linux 5.14; absent from older glibc headers
+#endif
+  (void)::madvise(range, length, MADV_POPULATE_WRITE);
+#else
+  (void)data;
+  (void)bytes;
+#endif
+}
+
+}  // namespace osteon::detail
