@@ -6,6 +6,7 @@
 #include "osteon/core/atomic_file.h"
 #include "osteon/core/error.h"
 #include "osteon/core/units.h"
+#include "osteon/core/validate.h"
 
 #include <algorithm>
 #include <array>
@@ -153,6 +154,10 @@ FileFormat choose_format(std::string_view bytes, std::uint64_t size, const std::
 
 void finish(GeometryData& data, const std::string& path, std::uint64_t size, double scale) {
   data.info.path = path;
+  // Readers say where ("line 14: ..."); the user also needs to know which file.
+  for (Diagnostic& d : data.diagnostics) {
+    if (d.message.rfind(path + ": ", 0) != 0) d.message = path + ": " + d.message;
+  }
   data.info.size_bytes = static_cast<std::int64_t>(size);
   if (scale != 1.0) {
     data.mesh.V *= scale;
@@ -174,7 +179,7 @@ FileFormat output_format(const std::string& path, const WriteOptions& options) {
   return format_from_extension(path).value_or(FileFormat::Ply);
 }
 
-std::string serialise(const TriMesh& mesh, FileFormat format, const WriteOptions& options) {
+std::string serialise(const detail::MeshView& mesh, FileFormat format, const WriteOptions& options) {
   switch (format) {
     case FileFormat::Ply: return detail::write_ply(mesh, options.encoding, options.comments);
     case FileFormat::Obj: return detail::write_obj(mesh, options.comments);
@@ -186,7 +191,7 @@ std::string serialise(const TriMesh& mesh, FileFormat format, const WriteOptions
   return {};
 }
 
-void write_any(const std::string& path, const TriMesh& mesh, const WriteOptions& options) {
+void write_any(const std::string& path, const detail::MeshView& mesh, const WriteOptions& options) {
   const FileFormat format = output_format(path, options);
   if (format == FileFormat::Pcd) {
     // PCL writes to a path itself: give it a temporary sibling, then rename into place.
@@ -304,16 +309,34 @@ TriMesh read_mesh(const std::string& path, const ReadOptions& options) {
 
 PointCloud read_point_cloud(const std::string& path, const ReadOptions& options) {
   GeometryData data = read_geometry(path, options);
-  return vertices_as_point_cloud(data.mesh);
+  // Move, not copy: a 6.7M-point scan with normals is 320 MB of doubles.
+  PointCloud cloud;
+  cloud.P = std::move(data.mesh.V);
+  cloud.N = std::move(data.mesh.N);
+  cloud.C = std::move(data.mesh.C);
+  cloud.scalars = std::move(data.mesh.scalars);
+  return cloud;
 }
 
 void write_mesh(const std::string& path, const TriMesh& mesh, const WriteOptions& options) {
-  write_any(path, mesh, options);
+  validate(mesh, "write_mesh: '" + path + "'");
+  write_any(path, detail::MeshView::of(mesh), options);
 }
 
 void write_point_cloud(const std::string& path, const PointCloud& cloud, const WriteOptions& options) {
-  write_any(path, point_cloud_as_mesh(cloud), options);
+  validate(cloud, "write_point_cloud: '" + path + "'");
+  write_any(path, detail::MeshView::of(cloud), options);
 }
+
+namespace detail {
+
+MeshView MeshView::of(const PointCloud& cloud) {
+  static const Triangles kNoFaces;
+  static const ScalarFields kNoFields;
+  return {cloud.P, kNoFaces, cloud.N, cloud.C, cloud.scalars, kNoFields};
+}
+
+}  // namespace detail
 
 namespace detail {
 

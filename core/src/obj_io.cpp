@@ -7,7 +7,6 @@
 #include "detail/formats.h"
 #include "detail/text_cursor.h"
 #include "osteon/core/error.h"
-#include "osteon/core/validate.h"
 
 #include <algorithm>
 #include <array>
@@ -408,8 +407,7 @@ GeometryData read_obj(std::string_view bytes, const std::string& path) {
   return ObjReader(bytes, path).read();
 }
 
-std::string write_obj(const TriMesh& mesh, const std::vector<std::string>& comments) {
-  validate(mesh, "write_obj");
+std::string write_obj(const MeshView& mesh, const std::vector<std::string>& comments) {
   std::string out;
   out.reserve(static_cast<std::size_t>(mesh.n_vertices()) * (mesh.has_normals() ? 120 : 60) +
               static_cast<std::size_t>(mesh.n_faces()) * 40 + 64);

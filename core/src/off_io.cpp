@@ -8,7 +8,6 @@
 #include "detail/formats.h"
 #include "detail/text_cursor.h"
 #include "osteon/core/error.h"
-#include "osteon/core/validate.h"
 
 #include <algorithm>
 #include <array>
@@ -349,8 +348,7 @@ class OffReader {
 
 GeometryData read_off(std::string_view bytes, const std::string& path) { return OffReader(bytes, path).read(); }
 
-std::string write_off(const TriMesh& mesh, const std::vector<std::string>& comments) {
-  validate(mesh, "write_off");
+std::string write_off(const MeshView& mesh, const std::vector<std::string>& comments) {
   std::string out;
   out.reserve(static_cast<std::size_t>(mesh.n_vertices()) * (mesh.has_normals() ? 120 : 60) +
               static_cast<std::size_t>(mesh.n_faces()) * 32 + 64);

@@ -10,7 +10,6 @@
 #include "detail/formats.h"
 #include "detail/text_cursor.h"
 #include "osteon/core/error.h"
-#include "osteon/core/validate.h"
 
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/console/print.h>
@@ -624,8 +623,7 @@ GeometryData read_pcd_file(const std::string& path) {
 /// tool expects), which rounds them to 24-bit mantissas; colours as PCL's packed "rgb" (uint32,
 /// which PCL matches to PointXYZRGB and which survives ascii exactly); scalar fields as float64.
 /// Faces are not representable and are dropped.
-void write_pcd_file(const std::string& path, const TriMesh& points, Encoding encoding) {
-  validate(points, "write_pcd");
+void write_pcd_file(const std::string& path, const MeshView& points, Encoding encoding) {
   if (encoding == Encoding::BinaryBigEndian) {
     throw InvalidInput("write_pcd: PCD binary data is little-endian; big endian was requested");
   }

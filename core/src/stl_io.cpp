@@ -8,7 +8,6 @@
 #include "detail/formats.h"
 #include "detail/text_cursor.h"
 #include "osteon/core/error.h"
-#include "osteon/core/validate.h"
 
 #include <Eigen/Geometry>
 
@@ -349,7 +348,7 @@ class AsciiReader {
   std::int64_t n_polygons_ = 0;
 };
 
-Eigen::Vector3d facet_normal(const TriMesh& mesh, Eigen::Index f) {
+Eigen::Vector3d facet_normal(const MeshView& mesh, Eigen::Index f) {
   const Eigen::Vector3d a = mesh.V.row(mesh.F(f, 0)).transpose();
   const Eigen::Vector3d b = mesh.V.row(mesh.F(f, 1)).transpose();
   const Eigen::Vector3d c = mesh.V.row(mesh.F(f, 2)).transpose();
@@ -373,7 +372,7 @@ std::string one_line(const std::vector<std::string>& comments) {
   return out;
 }
 
-std::string write_binary(const TriMesh& mesh, const std::vector<std::string>& comments) {
+std::string write_binary(const MeshView& mesh, const std::vector<std::string>& comments) {
   if (mesh.n_faces() > std::numeric_limits<std::uint32_t>::max()) {
     throw InvalidInput("write_stl: " + std::to_string(mesh.n_faces()) +
                        " faces exceed the binary STL limit of 2^32 - 1");
@@ -410,7 +409,7 @@ std::string write_binary(const TriMesh& mesh, const std::vector<std::string>& co
   return out;
 }
 
-std::string write_ascii(const TriMesh& mesh, const std::vector<std::string>& comments) {
+std::string write_ascii(const MeshView& mesh, const std::vector<std::string>& comments) {
   std::string name = one_line(comments);
   if (name.empty()) name = "osteon";
   std::string out;
@@ -458,8 +457,7 @@ GeometryData read_stl(std::string_view bytes, const std::string& path) {
 /// our doubles; the test StlRoundTrip.BinaryKeepsTopologyAndFloat32Positions pins this down).
 /// The ascii encoding writes shortest round-trip doubles and is lossless. Facet normals are
 /// computed from the winding; STL has no place for vertex normals, colours or scalars.
-std::string write_stl(const TriMesh& mesh, Encoding encoding, const std::vector<std::string>& comments) {
-  validate(mesh, "write_stl");
+std::string write_stl(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments) {
   if (encoding == Encoding::BinaryBigEndian) {
     throw InvalidInput("write_stl: binary STL is little-endian by definition; big endian was requested");
   }

@@ -7,7 +7,6 @@
 #include "detail/formats.h"
 #include "detail/text_cursor.h"
 #include "osteon/core/error.h"
-#include "osteon/core/validate.h"
 
 #include <algorithm>
 #include <cctype>
@@ -426,8 +425,7 @@ class XyzReader {
 
 GeometryData read_xyz(std::string_view bytes, const std::string& path) { return XyzReader(bytes, path).read(); }
 
-std::string write_xyz(const TriMesh& mesh, const std::vector<std::string>& comments) {
-  validate(mesh, "write_xyz");
+std::string write_xyz(const MeshView& mesh, const std::vector<std::string>& comments) {
   std::string out;
   out.reserve(static_cast<std::size_t>(mesh.n_vertices()) * (mesh.has_normals() ? 120 : 60) + 64);
   for (const std::string& comment : comments) {

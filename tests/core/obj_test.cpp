@@ -180,7 +180,7 @@ TEST(ObjReader, ConflictingCornerNormalsKeepTheFirstWithoutSplitting) {
   EXPECT_EQ(data.mesh.N.row(1), Eigen::RowVector3d(0, 0, 1));
   EXPECT_EQ(data.mesh.N.row(3), Eigen::RowVector3d(0, 1, 0));
   ASSERT_TRUE(has_diagnostic(data, "obj.conflicting_normals"));
-  EXPECT_EQ(diagnostic_message(data, "obj.conflicting_normals").rfind("2 vertices", 0), 0u);
+  EXPECT_EQ(diagnostic_message(data, "obj.conflicting_normals").rfind("memory.obj: 2 vertices", 0), 0u);
 }
 
 TEST(ObjReader, DuplicatedNormalValuesAreNotAConflict) {
@@ -196,7 +196,7 @@ TEST(ObjReader, NormalsMissingForSomeVerticesAreDropped) {
   const GeometryData data = read_obj_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 5 5\nvn 0 0 1\nf 1//1 2//1 3//1\n");
   EXPECT_FALSE(data.mesh.has_normals());
   ASSERT_TRUE(has_diagnostic(data, "obj.normals_incomplete"));
-  EXPECT_EQ(diagnostic_message(data, "obj.normals_incomplete").rfind("1 of 4", 0), 0u);
+  EXPECT_EQ(diagnostic_message(data, "obj.normals_incomplete").rfind("memory.obj: 1 of 4", 0), 0u);
 }
 
 TEST(ObjReader, NormalsAreNormalised) {

@@ -173,7 +173,7 @@ TEST(StlReader, ReportsStoredNormalsAgainstTheWinding) {
   ASSERT_TRUE(has_diagnostic(data, "stl.normals_disagree_with_winding"));
   for (const Diagnostic& d : data.diagnostics) {
     if (d.code == "stl.normals_disagree_with_winding") {
-      EXPECT_EQ(d.message.rfind("1 of 4", 0), 0u);
+      EXPECT_EQ(d.message.rfind("memory.stl: 1 of 4", 0), 0u);
     }
   }
   const GeometryData zero = read_stl_bytes(binary_stl(tetra_facets(), "x", {0, 0, 0}));

@@ -15,6 +15,27 @@
 
 namespace osteon::detail {
 
+/// What a writer needs, by reference: a TriMesh or a PointCloud (no faces) without copying it
+/// (a 6.7M-point scan is 320 MB of doubles). io.cpp validates before calling a writer.
+struct MeshView {
+  const Points3& V;
+  const Triangles& F;
+  const Points3& N;
+  const Colors& C;
+  const ScalarFields& scalars;
+  const ScalarFields& face_scalars;
+
+  static MeshView of(const TriMesh& mesh) {
+    return {mesh.V, mesh.F, mesh.N, mesh.C, mesh.scalars, mesh.face_scalars};
+  }
+  static MeshView of(const PointCloud& cloud);
+
+  Eigen::Index n_vertices() const { return V.rows(); }
+  Eigen::Index n_faces() const { return F.rows(); }
+  bool has_normals() const { return N.rows() > 0; }
+  bool has_colors() const { return C.rows() > 0; }
+};
+
 GeometryData read_ply(std::string_view bytes, const std::string& path);
 GeometryData read_obj(std::string_view bytes, const std::string& path);
 GeometryData read_stl(std::string_view bytes, const std::string& path);
@@ -23,14 +44,14 @@ GeometryData read_xyz(std::string_view bytes, const std::string& path);
 /// PCL's reader needs a file on disk.
 GeometryData read_pcd_file(const std::string& path);
 
-std::string write_ply(const TriMesh& mesh, Encoding encoding, const std::vector<std::string>& comments);
-std::string write_obj(const TriMesh& mesh, const std::vector<std::string>& comments);
-std::string write_stl(const TriMesh& mesh, Encoding encoding, const std::vector<std::string>& comments);
-std::string write_off(const TriMesh& mesh, const std::vector<std::string>& comments);
+std::string write_ply(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments);
+std::string write_obj(const MeshView& mesh, const std::vector<std::string>& comments);
+std::string write_stl(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments);
+std::string write_off(const MeshView& mesh, const std::vector<std::string>& comments);
 /// "x y z [nx ny nz]" per line; faces are not representable and are dropped.
-std::string write_xyz(const TriMesh& mesh, const std::vector<std::string>& comments);
+std::string write_xyz(const MeshView& mesh, const std::vector<std::string>& comments);
 /// Writes a binary PCD through PCL at `path` (io.cpp passes a temporary path and renames it).
-void write_pcd_file(const std::string& path, const TriMesh& points, Encoding encoding);
+void write_pcd_file(const std::string& path, const MeshView& points, Encoding encoding);
 
 /// Shortest decimal that round-trips (std::to_chars), locale-independent; for every text writer.
 void append_number(std::string& out, double value);

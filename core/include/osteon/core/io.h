@@ -50,7 +50,10 @@ struct FileInfo {
   Encoding encoding = Encoding::Ascii;
   std::int64_t size_bytes = 0;
   std::vector<ElementInfo> elements;  ///< as declared (PLY), or as found (other formats)
-  std::vector<std::string> comments;  ///< header comment / obj_info lines, verbatim
+  /// Header comments: for a PLY `comment` line its text after "comment " (so that writing it
+  /// back as a comment reproduces the line), for `obj_info` the whole line ("obj_info num_cols
+  /// 512", written back as obj_info); for other formats their comment lines without the marker.
+  std::vector<std::string> comments;
   std::int64_t n_polygons_triangulated = 0;  ///< faces with more than 3 corners split on read
 };
 
