@@ -54,3 +54,8 @@ add_dependencies(osteon_cli_tests osteon)
 # Public headers stay light (STYLE.md B12).
 add_test(NAME header_hygiene
   COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/header_hygiene.cmake)
+
+osteon_add_test_executable(osteon_metrics_tests
+  SOURCES
+    metrics/statistics_test.cpp
+  DEPS osteon::metrics osteon::sim)

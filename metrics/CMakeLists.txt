@@ -1,0 +1,9 @@
+# osteon_metrics: the oracle. Point-to-surface and surface-to-point error, level-of-detail
+# deviation, mass properties, curvature and mesh quality. Depends on core only (never on recon:
+# a bug shared by the pipeline and its validator would cancel out). Embree, nanoflann and CGAL
+# stay inside src/ bridges.
+osteon_add_library(metrics
+  SOURCES
+    src/statistics.cpp
+  PUBLIC_DEPS osteon::core
+  PRIVATE_DEPS embree TBB::tbb nanoflann::nanoflann CGAL::CGAL)

@@ -1,0 +1,231 @@
+#include "osteon/metrics/statistics.h"
+
+#include "osteon/core/error.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <string>
+
+namespace osteon::metrics {
+namespace {
+
+// Neumaier's compensated sum: index-order summation whose error does not grow with n.
+class CompensatedSum {
+ public:
+  void add(double x) {
+    const double t = sum_ + x;
+    compensation_ += (std::abs(sum_) >= std::abs(x)) ? (sum_ - t) + x : (x - t) + sum_;
+    sum_ = t;
+  }
+  double value() const { return sum_ + compensation_; }
+
+ private:
+  double sum_ = 0, compensation_ = 0;
+};
+
+void check_sample(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights,
+                  const char* what) {
+  for (Eigen::Index i = 0; i < values.size(); ++i) {
+    if (!std::isfinite(values[i])) {
+      throw InvalidInput(std::string(what) + ": value " + std::to_string(i) + " is not finite");
+    }
+  }
+  if (!weights) return;
+  if (weights->size() != values.size()) {
+    throw InvalidInput(std::string(what) + ": " + std::to_string(weights->size()) + " weights for " +
+                       std::to_string(values.size()) + " values");
+  }
+  for (Eigen::Index i = 0; i < weights->size(); ++i) {
+    if (!std::isfinite((*weights)[i]) || (*weights)[i] < 0) {
+      throw InvalidInput(std::string(what) + ": weight " + std::to_string(i) + " must be finite and >= 0, got " +
+                         std::to_string((*weights)[i]));
+    }
+  }
+}
+
+// Values with positive weight, sorted, with Hazen plotting positions.
+struct SortedSample {
+  std::vector<double> x, position;
+  double total_weight = 0;
+
+  SortedSample(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights) {
+    std::vector<Eigen::Index> order;
+    order.reserve(static_cast<std::size_t>(values.size()));
+    for (Eigen::Index i = 0; i < values.size(); ++i) {
+      if (!weights || (*weights)[i] > 0) order.push_back(i);
+    }
+    std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return values[a] < values[b]; });
+    CompensatedSum total;
+    for (Eigen::Index i : order) total.add(weights ? (*weights)[i] : 1.0);
+    total_weight = total.value();
+    x.reserve(order.size());
+    position.reserve(order.size());
+    CompensatedSum cumulative;
+    for (Eigen::Index i : order) {
+      const double w = weights ? (*weights)[i] : 1.0;
+      cumulative.add(w);
+      x.push_back(values[i]);
+      position.push_back((cumulative.value() - 0.5 * w) / total_weight);
+    }
+  }
+
+  double quantile(double p) const {
+    if (x.empty()) return 0;
+    if (p <= position.front()) return x.front();
+    if (p >= position.back()) return x.back();
+    const auto upper = std::upper_bound(position.begin(), position.end(), p);
+    const auto k = static_cast<std::size_t>(upper - position.begin());  // position[k-1] <= p < position[k]
+    const double span = position[k] - position[k - 1];
+    const double t = span > 0 ? (p - position[k - 1]) / span : 0.0;
+    return x[k - 1] + t * (x[k] - x[k - 1]);
+  }
+};
+
+}  // namespace
+
+double quantile(const Eigen::Ref<const Eigen::VectorXd>& values, double p, const Eigen::VectorXd* weights) {
+  if (!(p >= 0 && p <= 1)) throw InvalidInput("metrics::quantile: p must be in [0, 1], got " + std::to_string(p));
+  check_sample(values, weights, "metrics::quantile");
+  return SortedSample(values, weights).quantile(p);
+}
+
+ValueSummary summarize(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights) {
+  check_sample(values, weights, "metrics::summarize");
+  const SortedSample sorted(values, weights);
+  ValueSummary s;
+  s.count = static_cast<std::int64_t>(sorted.x.size());
+  if (s.count == 0 || !(sorted.total_weight > 0)) return ValueSummary{};
+  s.total_weight = sorted.total_weight;
+  CompensatedSum sum, sum_sq;
+  for (Eigen::Index i = 0; i < values.size(); ++i) {
+    const double w = weights ? (*weights)[i] : 1.0;
+    if (w <= 0) continue;
+    sum.add(w * values[i]);
+    sum_sq.add(w * values[i] * values[i]);
+  }
+  s.mean = sum.value() / s.total_weight;
+  s.rms = std::sqrt(std::max(0.0, sum_sq.value() / s.total_weight));
+  // Second pass around the mean: the one-pass formula E[x²] − mean² cancels badly.
+  CompensatedSum deviation_sq;
+  for (Eigen::Index i = 0; i < values.size(); ++i) {
+    const double w = weights ? (*weights)[i] : 1.0;
+    if (w <= 0) continue;
+    deviation_sq.add(w * (values[i] - s.mean) * (values[i] - s.mean));
+  }
+  s.sd = std::sqrt(std::max(0.0, deviation_sq.value() / s.total_weight));
+  s.min = sorted.x.front();
+  s.max = sorted.x.back();
+  s.p05 = sorted.quantile(0.05);
+  s.p25 = sorted.quantile(0.25);
+  s.median = sorted.quantile(0.5);
+  s.p75 = sorted.quantile(0.75);
+  s.p90 = sorted.quantile(0.90);
+  s.p95 = sorted.quantile(0.95);
+  s.p99 = sorted.quantile(0.99);
+  return s;
+}
+
+DistanceStatistics distance_statistics(const Eigen::Ref<const Eigen::VectorXd>& distances_mm,
+                                       const Eigen::VectorXd* signed_mm, const Eigen::VectorXd* weights,
+                                       const DistanceStatisticsOptions& options) {
+  const char* what = "metrics::distance_statistics";
+  check_sample(distances_mm, weights, what);
+  for (Eigen::Index i = 0; i < distances_mm.size(); ++i) {
+    if (distances_mm[i] < 0) {
+      throw InvalidInput(std::string(what) + ": distance " + std::to_string(i) + " is negative (" +
+                         std::to_string(distances_mm[i]) + " mm); pass signed values separately");
+    }
+  }
+  if (signed_mm && signed_mm->size() != distances_mm.size()) {
+    throw InvalidInput(std::string(what) + ": " + std::to_string(signed_mm->size()) + " signed values for " +
+                       std::to_string(distances_mm.size()) + " distances");
+  }
+  if (options.max_distance_mm && !(*options.max_distance_mm >= 0)) {
+    throw InvalidInput("DistanceStatisticsOptions::max_distance_mm must be >= 0, got " +
+                       std::to_string(*options.max_distance_mm));
+  }
+  if (options.histogram_bins < 1 || options.histogram_bins > 100000) {
+    throw InvalidInput("DistanceStatisticsOptions::histogram_bins must be in [1, 100000], got " +
+                       std::to_string(options.histogram_bins));
+  }
+  if (options.histogram_max_mm && !(*options.histogram_max_mm > 0)) {
+    throw InvalidInput("DistanceStatisticsOptions::histogram_max_mm must be > 0, got " +
+                       std::to_string(*options.histogram_max_mm));
+  }
+  for (double t : options.tolerances_mm) {
+    if (!(t > 0) || !std::isfinite(t)) {
+      throw InvalidInput("DistanceStatisticsOptions::tolerances_mm must all be > 0, got " + std::to_string(t));
+    }
+  }
+
+  const Eigen::Index n = distances_mm.size();
+  // Included weights: the caller's weights with outliers (beyond the cut-off) zeroed.
+  Eigen::VectorXd included = weights ? *weights : Eigen::VectorXd::Ones(n);
+  DistanceStatistics stats;
+  stats.max_distance_mm = options.max_distance_mm;
+  CompensatedSum all_weight, excluded_weight;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    all_weight.add(included[i]);
+    if (options.max_distance_mm && distances_mm[i] > *options.max_distance_mm) {
+      ++stats.n_excluded;
+      excluded_weight.add(included[i]);
+      included[i] = 0;
+    }
+  }
+  stats.excluded_weight_fraction = all_weight.value() > 0 ? excluded_weight.value() / all_weight.value() : 0.0;
+  stats.summary = summarize(distances_mm, &included);
+  const double W = stats.summary.total_weight;
+
+  if (signed_mm) {
+    CompensatedSum signed_weight, signed_sum;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (included[i] <= 0 || std::isnan((*signed_mm)[i])) continue;
+      ++stats.n_signed;
+      signed_weight.add(included[i]);
+      signed_sum.add(included[i] * (*signed_mm)[i]);
+    }
+    if (stats.n_signed > 0 && signed_weight.value() > 0) {
+      const double mean = signed_sum.value() / signed_weight.value();
+      CompensatedSum deviation_sq;
+      for (Eigen::Index i = 0; i < n; ++i) {
+        if (included[i] <= 0 || std::isnan((*signed_mm)[i])) continue;
+        const double d = (*signed_mm)[i] - mean;
+        deviation_sq.add(included[i] * d * d);
+      }
+      stats.mean_signed_mm = mean;
+      stats.sd_signed_mm = std::sqrt(deviation_sq.value() / signed_weight.value());
+    }
+  }
+
+  stats.tolerances_mm = options.tolerances_mm;
+  for (double t : options.tolerances_mm) {
+    CompensatedSum within;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (included[i] > 0 && distances_mm[i] <= t) within.add(included[i]);
+    }
+    stats.share_within.push_back(W > 0 ? within.value() / W : 0.0);
+  }
+
+  const int bins = options.histogram_bins;
+  const double top = options.histogram_max_mm.value_or(stats.summary.count > 0 && stats.summary.max > 0
+                                                           ? stats.summary.max
+                                                           : 1.0);
+  Histogram& h = stats.histogram;
+  h.edges_mm.resize(static_cast<std::size_t>(bins) + 1);
+  for (int b = 0; b <= bins; ++b) h.edges_mm[static_cast<std::size_t>(b)] = top * b / bins;
+  h.counts.assign(static_cast<std::size_t>(bins), 0);
+  std::vector<CompensatedSum> bin_weight(static_cast<std::size_t>(bins));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (included[i] <= 0 || distances_mm[i] > top) continue;
+    auto b = static_cast<std::size_t>(std::floor(distances_mm[i] / top * bins));
+    b = std::min(b, static_cast<std::size_t>(bins) - 1);  // the last bin is closed on the right
+    ++h.counts[b];
+    bin_weight[b].add(included[i]);
+  }
+  h.weight_fractions.resize(static_cast<std::size_t>(bins));
+  for (std::size_t b = 0; b < bin_weight.size(); ++b) h.weight_fractions[b] = W > 0 ? bin_weight[b].value() / W : 0.0;
+  return stats;
+}
+
+}  // namespace osteon::metrics

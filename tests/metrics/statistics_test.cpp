@@ -1,0 +1,150 @@
+#include "osteon/metrics/statistics.h"
+
+#include "osteon/core/error.h"
+#include "osteon/core/rng.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace osteon::metrics {
+namespace {
+
+Eigen::VectorXd vec(std::initializer_list<double> v) {
+  Eigen::VectorXd out(static_cast<Eigen::Index>(v.size()));
+  Eigen::Index i = 0;
+  for (double x : v) out[i++] = x;
+  return out;
+}
+
+TEST(Quantile, HazenDefinitionOnSmallSamples) {
+  // Positions (k - 0.5)/n for n = 4: 0.125, 0.375, 0.625, 0.875 (numpy method="hazen").
+  const Eigen::VectorXd x = vec({4, 1, 3, 2});
+  EXPECT_DOUBLE_EQ(quantile(x, 0.5), 2.5);
+  EXPECT_DOUBLE_EQ(quantile(x, 0.125), 1.0);
+  EXPECT_DOUBLE_EQ(quantile(x, 0.25), 1.5);
+  EXPECT_DOUBLE_EQ(quantile(x, 0.0), 1.0);   // clamped
+  EXPECT_DOUBLE_EQ(quantile(x, 1.0), 4.0);
+  EXPECT_DOUBLE_EQ(quantile(x, 0.95), 4.0);  // beyond the last position
+  EXPECT_DOUBLE_EQ(quantile(vec({1, 2, 3}), 0.5), 2.0);
+}
+
+TEST(Quantile, EqualWeightsAreUnweightedAndScaleDoesNotMatter) {
+  // Area weights may be in mm^2 or m^2: only their ratios may matter.
+  const Eigen::VectorXd x = vec({1, 2, 5, 7});
+  const Eigen::VectorXd equal = vec({2.5, 2.5, 2.5, 2.5});
+  const Eigen::VectorXd w = vec({1, 3, 1, 2});
+  const Eigen::VectorXd w_scaled = w * 1e-6;
+  for (double p : {0.05, 0.2, 0.35, 0.5, 0.7, 0.9, 0.99}) {
+    EXPECT_NEAR(quantile(x, p, &equal), quantile(x, p), 1e-15) << p;
+    EXPECT_NEAR(quantile(x, p, &w_scaled), quantile(x, p, &w), 1e-12) << p;
+  }
+  // Positions (S_k - w_k/2)/W with W = 7: 0.5/7, 2.5/7, 4.5/7, 6/7; the median (3.5/7) lies
+  // halfway between the positions of 2 and 5.
+  EXPECT_NEAR(quantile(x, 0.5, &w), 3.5, 1e-15);
+}
+
+TEST(Quantile, RejectsBadInput) {
+  EXPECT_THROW(quantile(vec({1, 2}), 1.5), InvalidInput);
+  EXPECT_THROW(quantile(vec({1, std::numeric_limits<double>::quiet_NaN()}), 0.5), InvalidInput);
+  const Eigen::VectorXd negative = vec({1, -1});
+  EXPECT_THROW(quantile(vec({1, 2}), 0.5, &negative), InvalidInput);
+}
+
+TEST(Summarize, MomentsOfAKnownSample) {
+  const ValueSummary s = summarize(vec({1, 2, 3, 4, 5}));
+  EXPECT_EQ(s.count, 5);
+  EXPECT_DOUBLE_EQ(s.mean, 3.0);
+  EXPECT_DOUBLE_EQ(s.sd, std::sqrt(2.0));         // population form
+  EXPECT_DOUBLE_EQ(s.rms, std::sqrt(11.0));
+  EXPECT_DOUBLE_EQ(s.median, 3.0);
+  EXPECT_DOUBLE_EQ(s.min, 1.0);
+  EXPECT_DOUBLE_EQ(s.max, 5.0);
+}
+
+TEST(Summarize, LargeOffsetDoesNotCancel) {
+  // sd of {1e9 + 1, 1e9 + 2, 1e9 + 3} is sqrt(2/3): the one-pass formula loses it entirely.
+  const ValueSummary s = summarize(vec({1e9 + 1, 1e9 + 2, 1e9 + 3}));
+  EXPECT_NEAR(s.sd, std::sqrt(2.0 / 3.0), 1e-6);
+}
+
+TEST(Summarize, UniformSampleQuantilesConverge) {
+  Rng rng(5);
+  Eigen::VectorXd x(100000);
+  for (Eigen::Index i = 0; i < x.size(); ++i) x[i] = rng.uniform01();
+  const ValueSummary s = summarize(x);
+  EXPECT_NEAR(s.median, 0.5, 0.005);
+  EXPECT_NEAR(s.p95, 0.95, 0.003);
+  EXPECT_NEAR(s.p99, 0.99, 0.001);
+  EXPECT_NEAR(s.sd, std::sqrt(1.0 / 12.0), 0.002);
+}
+
+TEST(Summarize, EmptyAndZeroWeight) {
+  EXPECT_EQ(summarize(Eigen::VectorXd()).count, 0);
+  const Eigen::VectorXd zero = vec({0, 0});
+  EXPECT_EQ(summarize(vec({1, 2}), &zero).count, 0);
+}
+
+TEST(DistanceStatistics, CutoffIsReportedNotSilent) {
+  const Eigen::VectorXd d = vec({0.01, 0.02, 0.03, 5.0});
+  DistanceStatisticsOptions options;
+  options.max_distance_mm = 1.0;
+  const DistanceStatistics s = distance_statistics(d, nullptr, nullptr, options);
+  EXPECT_EQ(s.n_excluded, 1);
+  EXPECT_DOUBLE_EQ(s.excluded_weight_fraction, 0.25);
+  EXPECT_EQ(s.summary.count, 3);
+  EXPECT_DOUBLE_EQ(s.summary.max, 0.03);
+  EXPECT_NEAR(s.summary.mean, 0.02, 1e-15);
+}
+
+TEST(DistanceStatistics, ShareWithinAndBiasWithUndefinedSigns) {
+  const Eigen::VectorXd d = vec({0.005, 0.02, 0.2, 2.0});
+  const Eigen::VectorXd s = vec({-0.005, 0.02, std::numeric_limits<double>::quiet_NaN(), 2.0});
+  DistanceStatisticsOptions options;
+  options.tolerances_mm = {0.01, 0.1, 1.0};
+  const DistanceStatistics stats = distance_statistics(d, &s, nullptr, options);
+  ASSERT_EQ(stats.share_within.size(), 3u);
+  EXPECT_DOUBLE_EQ(stats.share_within[0], 0.25);
+  EXPECT_DOUBLE_EQ(stats.share_within[1], 0.5);
+  EXPECT_DOUBLE_EQ(stats.share_within[2], 0.75);
+  EXPECT_EQ(stats.n_signed, 3);
+  ASSERT_TRUE(stats.mean_signed_mm);
+  EXPECT_NEAR(*stats.mean_signed_mm, (-0.005 + 0.02 + 2.0) / 3, 1e-15);
+}
+
+TEST(DistanceStatistics, WeightedHistogramSumsToOne) {
+  Rng rng(9);
+  Eigen::VectorXd d(1000), w(1000);
+  for (Eigen::Index i = 0; i < d.size(); ++i) {
+    d[i] = rng.uniform(0, 2);
+    w[i] = rng.uniform(0.1, 3);
+  }
+  DistanceStatisticsOptions options;
+  options.histogram_bins = 8;
+  const DistanceStatistics s = distance_statistics(d, nullptr, &w, options);
+  std::int64_t count = 0;
+  double fraction = 0;
+  for (std::size_t b = 0; b < s.histogram.counts.size(); ++b) {
+    count += s.histogram.counts[b];
+    fraction += s.histogram.weight_fractions[b];
+  }
+  EXPECT_EQ(count, 1000);
+  EXPECT_NEAR(fraction, 1.0, 1e-12);
+  EXPECT_DOUBLE_EQ(s.histogram.edges_mm.back(), s.summary.max);  // the max lands in the last bin
+  EXPECT_DOUBLE_EQ(s.summary.mean, (w.array() * d.array()).sum() / w.sum());
+}
+
+TEST(DistanceStatistics, RejectsNegativeDistancesAndBadOptions) {
+  EXPECT_THROW(distance_statistics(vec({0.1, -0.1})), InvalidInput);
+  DistanceStatisticsOptions options;
+  options.histogram_bins = 0;
+  EXPECT_THROW(distance_statistics(vec({0.1}), nullptr, nullptr, options), InvalidInput);
+  options = {};
+  options.tolerances_mm = {-1};
+  EXPECT_THROW(distance_statistics(vec({0.1}), nullptr, nullptr, options), InvalidInput);
+}
+
+}  // namespace
+}  // namespace osteon::metrics
