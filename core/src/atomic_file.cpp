@@ -30,7 +30,15 @@ std::string unique_temporary_sibling(const std::string& path, const std::string&
 void write_file_atomically(const std::string& path, std::string_view bytes) {
   const std::string temp = unique_temporary_sibling(path);
   const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-  if (fd < 0) throw FileError(path, "", "cannot create output file: " + errno_text());
+  if (fd < 0) {
+    const std::string reason = errno_text();
+    const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+    std::error_code ec;
+    if (!folder.empty() && !std::filesystem::is_directory(folder, ec)) {
+      throw FileError(path, "", "cannot create output file: folder '" + folder.string() + "' does not exist");
+    }
+    throw FileError(path, "", "cannot create output file: " + reason);
+  }
   std::size_t written = 0;
   while (written < bytes.size()) {
     const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
