@@ -51,6 +51,7 @@ nlohmann::ordered_json topology_json(const MeshTopology& t) {
 nlohmann::ordered_json info_json(const GeometryData& data, const std::optional<MeshTopology>& topology,
                                  double scale_to_mm) {
   nlohmann::ordered_json j;
+  j["schema"] = "osteon.info/1";
   j["path"] = data.info.path;
   j["format"] = to_string(data.info.format);
   j["encoding"] = to_string(data.info.encoding);

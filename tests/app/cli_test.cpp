@@ -69,6 +69,7 @@ TEST(CliInfo, JsonDescribesARealBone) {
   const auto r = run_osteon("info --json " + shell_quote(bone));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["schema"], "osteon.info/1");
   EXPECT_EQ(j["format"], "ply");
   EXPECT_EQ(j["encoding"], "binary_little_endian");
   EXPECT_EQ(j["kind"], "mesh");
