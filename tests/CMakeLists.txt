@@ -21,6 +21,7 @@ endfunction()
 
 osteon_add_test_executable(osteon_core_tests
   SOURCES
+    core/bad_file_test.cpp
     core/error_test.cpp
     core/hash_test.cpp
     core/io_test.cpp

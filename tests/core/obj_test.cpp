@@ -3,6 +3,7 @@
 #include "osteon/core/atomic_file.h"
 #include "osteon/core/error.h"
 #include "osteon/core/io.h"
+#include "bad_file_test.h"
 #include "test_paths.h"
 
 #include <gtest/gtest.h>
@@ -298,48 +299,25 @@ TEST(ObjDetection, ContentWinsOverTheExtension) {
 
 // ---- bad input -------------------------------------------------------------------------
 
-struct BadFile {
-  const char* file;
-  const char* location;  // "" when the problem is the whole file
-  const char* problem;   // a substring of FileError::problem()
-};
-
-class ObjBadFile : public ::testing::TestWithParam<BadFile> {};
-
-TEST_P(ObjBadFile, NamesTheFileThePlaceAndTheProblem) {
-  const BadFile& bad = GetParam();
-  const std::string path = test::fixture_path(std::string("bad/") + bad.file);
-  try {
-    read_geometry(path);
-    FAIL() << bad.file << " was accepted";
-  } catch (const FileError& e) {
-    EXPECT_EQ(e.path(), path);
-    EXPECT_EQ(std::string(e.what()).rfind(path, 0), 0u) << e.what();
-    EXPECT_EQ(e.location(), bad.location) << e.what();
-    EXPECT_NE(e.problem().find(bad.problem), std::string::npos) << e.what();
-  }
-}
+using test::BadFileTest;
 
 INSTANTIATE_TEST_SUITE_P(
-    Obj, ObjBadFile,
+    Obj, BadFileTest,
     ::testing::Values(
-        BadFile{"obj_index_out_of_range.obj", "line 5", "vertex index 7 is out of range: the file defines 3 vertices"},
-        BadFile{"obj_zero_index.obj", "line 4", "vertex index 0 is invalid: OBJ indices start at 1"},
-        BadFile{"obj_relative_index_before_start.obj", "line 3",
+        test::BadFile{"obj_index_out_of_range.obj", "line 5", "vertex index 7 is out of range: the file defines 3 vertices"},
+        test::BadFile{"obj_zero_index.obj", "line 4", "vertex index 0 is invalid: OBJ indices start at 1"},
+        test::BadFile{"obj_relative_index_before_start.obj", "line 3",
                 "relative vertex index -3 points before the first vertex (2 defined so far)"},
-        BadFile{"obj_normal_index_out_of_range.obj", "line 5", "normal index 2 is out of range: the file defines 1 normals"},
-        BadFile{"obj_nan_vertex.obj", "line 2", "vertex coordinate is NaN or infinite"},
-        BadFile{"obj_inf_vertex.obj", "line 3", "vertex coordinate is NaN or infinite"},
-        BadFile{"obj_garbage_token.obj", "line 2", "expected a number on a 'v' line, found '0.5x'"},
-        BadFile{"obj_face_two_corners.obj", "line 4", "a face needs at least 3 vertices, found 2"},
-        BadFile{"obj_bad_face_index.obj", "line 4", "expected a vertex index, found 'one'"},
-        BadFile{"obj_two_coordinates.obj", "line 1", "a 'v' line needs x y z, x y z w or x y z r g b, found 2 numbers"},
-        BadFile{"obj_unknown_statement.obj", "line 3", "unknown OBJ statement 'vx'"},
-        BadFile{"obj_binary_garbage.obj", "line 1", "unknown OBJ statement"}),
-    [](const ::testing::TestParamInfo<BadFile>& param_info) {
-      std::string name = param_info.param.file;
-      return name.substr(0, name.find('.'));
-    });
+        test::BadFile{"obj_normal_index_out_of_range.obj", "line 5", "normal index 2 is out of range: the file defines 1 normals"},
+        test::BadFile{"obj_nan_vertex.obj", "line 2", "vertex coordinate is NaN or infinite"},
+        test::BadFile{"obj_inf_vertex.obj", "line 3", "vertex coordinate is NaN or infinite"},
+        test::BadFile{"obj_garbage_token.obj", "line 2", "expected a number on a 'v' line, found '0.5x'"},
+        test::BadFile{"obj_face_two_corners.obj", "line 4", "a face needs at least 3 vertices, found 2"},
+        test::BadFile{"obj_bad_face_index.obj", "line 4", "expected a vertex index, found 'one'"},
+        test::BadFile{"obj_two_coordinates.obj", "line 1", "a 'v' line needs x y z, x y z w or x y z r g b, found 2 numbers"},
+        test::BadFile{"obj_unknown_statement.obj", "line 3", "unknown OBJ statement 'vx'"},
+        test::BadFile{"obj_binary_garbage.obj", "line 1", "unknown OBJ statement"}),
+    test::bad_file_test_name);
 
 }  // namespace
 }  // namespace osteon

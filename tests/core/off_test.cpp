@@ -3,6 +3,7 @@
 #include "osteon/core/atomic_file.h"
 #include "osteon/core/error.h"
 #include "osteon/core/io.h"
+#include "bad_file_test.h"
 #include "test_paths.h"
 
 #include <gtest/gtest.h>
@@ -185,49 +186,26 @@ TEST(OffDetection, OffSavedAsTxtIsOff) {
 
 // ---- bad input -------------------------------------------------------------------------
 
-struct BadFile {
-  const char* file;
-  const char* location;
-  const char* problem;
-};
-
-class OffBadFile : public ::testing::TestWithParam<BadFile> {};
-
-TEST_P(OffBadFile, NamesTheFileThePlaceAndTheProblem) {
-  const BadFile& bad = GetParam();
-  const std::string path = test::fixture_path(std::string("bad/") + bad.file);
-  try {
-    read_geometry(path);
-    FAIL() << bad.file << " was accepted";
-  } catch (const FileError& e) {
-    EXPECT_EQ(e.path(), path);
-    EXPECT_EQ(std::string(e.what()).rfind(path, 0), 0u) << e.what();
-    EXPECT_EQ(e.location(), bad.location) << e.what();
-    EXPECT_NE(e.problem().find(bad.problem), std::string::npos) << e.what();
-  }
-}
+using test::BadFileTest;
 
 INSTANTIATE_TEST_SUITE_P(
-    Off, OffBadFile,
+    Off, BadFileTest,
     ::testing::Values(
-        BadFile{"off_nan_vertex.off", "line 4", "vertex coordinate is NaN or infinite"},
-        BadFile{"off_counts_exceed_bytes.off", "line 2",
+        test::BadFile{"off_nan_vertex.off", "line 4", "vertex coordinate is NaN or infinite"},
+        test::BadFile{"off_counts_exceed_bytes.off", "line 2",
                 "header claims 1000000000 vertices and 2000000000 faces, which need at least 21999999999 bytes, "
                 "but only 26 bytes follow"},
-        BadFile{"off_truncated.off", "line 8", "file ends after 1 of 2 faces (truncated?)"},
-        BadFile{"off_truncated_vertices.off", "line 5", "file ends after 2 of 3 vertices (truncated?)"},
-        BadFile{"off_index_out_of_range.off", "line 6", "vertex index 3 is out of range [0, 3)"},
-        BadFile{"off_negative_count.off", "line 2", "vertex count -3 is out of range"},
-        BadFile{"off_face_two_corners.off", "line 6", "a face needs at least 3 vertices, found 2"},
-        BadFile{"off_face_short_line.off", "line 6", "face declares 4 vertices but the line ends after 3"},
-        BadFile{"off_garbage_coordinate.off", "line 3", "expected a vertex coordinate, found 'O.5'"},
-        BadFile{"off_bad_keyword.off", "line 1", "expected an OFF header ('OFF', 'COFF', 'NOFF', 'CNOFF', ...), found 'OFX'"},
-        BadFile{"off_normals_missing.off", "line 3", "a NOFF vertex line holds x y z nx ny nz, found 3 numbers"},
-        BadFile{"off_empty_of_content.off", "", "no OFF header: the file holds only blanks and comments"}),
-    [](const ::testing::TestParamInfo<BadFile>& param_info) {
-      std::string name = param_info.param.file;
-      return name.substr(0, name.find('.'));
-    });
+        test::BadFile{"off_truncated.off", "line 8", "file ends after 1 of 2 faces (truncated?)"},
+        test::BadFile{"off_truncated_vertices.off", "line 5", "file ends after 2 of 3 vertices (truncated?)"},
+        test::BadFile{"off_index_out_of_range.off", "line 6", "vertex index 3 is out of range [0, 3)"},
+        test::BadFile{"off_negative_count.off", "line 2", "vertex count -3 is out of range"},
+        test::BadFile{"off_face_two_corners.off", "line 6", "a face needs at least 3 vertices, found 2"},
+        test::BadFile{"off_face_short_line.off", "line 6", "face declares 4 vertices but the line ends after 3"},
+        test::BadFile{"off_garbage_coordinate.off", "line 3", "expected a vertex coordinate, found 'O.5'"},
+        test::BadFile{"off_bad_keyword.off", "line 1", "expected an OFF header ('OFF', 'COFF', 'NOFF', 'CNOFF', ...), found 'OFX'"},
+        test::BadFile{"off_normals_missing.off", "line 3", "a NOFF vertex line holds x y z nx ny nz, found 3 numbers"},
+        test::BadFile{"off_empty_of_content.off", "", "no OFF header: the file holds only blanks and comments"}),
+    test::bad_file_test_name);
 
 }  // namespace
 }  // namespace osteon

@@ -4,6 +4,7 @@
 #include "osteon/core/atomic_file.h"
 #include "osteon/core/error.h"
 #include "osteon/core/io.h"
+#include "bad_file_test.h"
 #include "test_paths.h"
 
 #include <gtest/gtest.h>
@@ -240,59 +241,36 @@ TEST(PcdWriter, RefusesBigEndianAndCollidingNames) {
 
 // ---- bad input -------------------------------------------------------------------------
 
-struct BadFile {
-  const char* file;
-  const char* location;
-  const char* problem;
-};
-
-class PcdBadFile : public ::testing::TestWithParam<BadFile> {};
-
-TEST_P(PcdBadFile, NamesTheFileThePlaceAndTheProblem) {
-  const BadFile& bad = GetParam();
-  const std::string path = test::fixture_path(std::string("bad/") + bad.file);
-  try {
-    read_geometry(path);
-    FAIL() << bad.file << " was accepted";
-  } catch (const FileError& e) {
-    EXPECT_EQ(e.path(), path);
-    EXPECT_EQ(std::string(e.what()).rfind(path, 0), 0u) << e.what();
-    EXPECT_EQ(e.location(), bad.location) << e.what();
-    EXPECT_NE(e.problem().find(bad.problem), std::string::npos) << e.what();
-  }
-}
+using test::BadFileTest;
 
 INSTANTIATE_TEST_SUITE_P(
-    Pcd, PcdBadFile,
+    Pcd, BadFileTest,
     ::testing::Values(
-        BadFile{"pcd_points_exceed_bytes.pcd", "byte 109",
+        test::BadFile{"pcd_points_exceed_bytes.pcd", "byte 109",
                 "POINTS 1000000 × 12-byte records need 12000000 bytes of binary data, but only 36 bytes follow"},
-        BadFile{"pcd_ascii_points_exceed_bytes.pcd", "line 9",
+        test::BadFile{"pcd_ascii_points_exceed_bytes.pcd", "line 9",
                 "POINTS 1000000 with 3 values each need at least 5999999 bytes, but only 6 follow"},
-        BadFile{"pcd_missing_fields.pcd", "", "the header has no FIELDS line"},
-        BadFile{"pcd_no_xyz.pcd", "", "FIELDS has no single-valued 'z' coordinate (found: x y intensity)"},
-        BadFile{"pcd_size_count_mismatch.pcd", "line 3", "SIZE lists 2 values for 3 FIELDS"},
-        BadFile{"pcd_bad_type.pcd", "line 4", "field 'z' has TYPE 'X' with SIZE 4"},
-        BadFile{"pcd_count_zero.pcd", "line 5", "field 'z' has COUNT 0"},
-        BadFile{"pcd_width_height_mismatch.pcd", "line 9", "WIDTH × HEIGHT (3 × 2) differs from POINTS (5)"},
-        BadFile{"pcd_negative_points.pcd", "line 8", "POINTS -1 is out of range"},
-        BadFile{"pcd_unknown_data_kind.pcd", "line 9", "unknown DATA kind 'binary_lzma'"},
-        BadFile{"pcd_data_without_kind.pcd", "line 9", "DATA needs one of ascii, binary, binary_compressed"},
-        BadFile{"pcd_no_data_line.pcd", "", "the header has no DATA line"},
-        BadFile{"pcd_unknown_header_line.pcd", "line 6", "unknown PCD header line 'COLOR'"},
-        BadFile{"pcd_blank_header_line.pcd", "line 3", "a header line holds only blanks"},
-        BadFile{"pcd_ascii_short_line.pcd", "line 11", "2 values, but FIELDS and COUNT declare 3 per point"},
-        BadFile{"pcd_ascii_truncated.pcd", "line 11", "the file ends after 2 of 3 points (truncated?)"},
-        BadFile{"pcd_ascii_garbage.pcd", "line 10", "field 'z': expected a number, found 'abc'"},
-        BadFile{"pcd_compressed_size_exceeds.pcd", "byte 108", "the compressed block claims 1000000 bytes, but only 4 follow"},
-        BadFile{"pcd_compressed_size_mismatch.pcd", "byte 112",
+        test::BadFile{"pcd_missing_fields.pcd", "", "the header has no FIELDS line"},
+        test::BadFile{"pcd_no_xyz.pcd", "", "FIELDS has no single-valued 'z' coordinate (found: x y intensity)"},
+        test::BadFile{"pcd_size_count_mismatch.pcd", "line 3", "SIZE lists 2 values for 3 FIELDS"},
+        test::BadFile{"pcd_bad_type.pcd", "line 4", "field 'z' has TYPE 'X' with SIZE 4"},
+        test::BadFile{"pcd_count_zero.pcd", "line 5", "field 'z' has COUNT 0"},
+        test::BadFile{"pcd_width_height_mismatch.pcd", "line 9", "WIDTH × HEIGHT (3 × 2) differs from POINTS (5)"},
+        test::BadFile{"pcd_negative_points.pcd", "line 8", "POINTS -1 is out of range"},
+        test::BadFile{"pcd_unknown_data_kind.pcd", "line 9", "unknown DATA kind 'binary_lzma'"},
+        test::BadFile{"pcd_data_without_kind.pcd", "line 9", "DATA needs one of ascii, binary, binary_compressed"},
+        test::BadFile{"pcd_no_data_line.pcd", "", "the header has no DATA line"},
+        test::BadFile{"pcd_unknown_header_line.pcd", "line 6", "unknown PCD header line 'COLOR'"},
+        test::BadFile{"pcd_blank_header_line.pcd", "line 3", "a header line holds only blanks"},
+        test::BadFile{"pcd_ascii_short_line.pcd", "line 11", "2 values, but FIELDS and COUNT declare 3 per point"},
+        test::BadFile{"pcd_ascii_truncated.pcd", "line 11", "the file ends after 2 of 3 points (truncated?)"},
+        test::BadFile{"pcd_ascii_garbage.pcd", "line 10", "field 'z': expected a number, found 'abc'"},
+        test::BadFile{"pcd_compressed_size_exceeds.pcd", "byte 108", "the compressed block claims 1000000 bytes, but only 4 follow"},
+        test::BadFile{"pcd_compressed_size_mismatch.pcd", "byte 112",
                 "the uncompressed size 24 differs from POINTS × record size (36)"},
-        BadFile{"pcd_body_looks_like_header.pcd", "byte 97",
+        test::BadFile{"pcd_body_looks_like_header.pcd", "byte 97",
                 "the data after the DATA line begins with 'POINTS', which PCL would read as another header line"}),
-    [](const ::testing::TestParamInfo<BadFile>& param_info) {
-      std::string name = param_info.param.file;
-      return name.substr(0, name.find('.'));
-    });
+    test::bad_file_test_name);
 
 }  // namespace
 }  // namespace osteon

@@ -3,6 +3,7 @@
 #include "osteon/core/error.h"
 #include "osteon/core/io.h"
 #include "osteon/core/rng.h"
+#include "bad_file_test.h"
 #include "test_paths.h"
 
 #include <gtest/gtest.h>
@@ -746,64 +747,39 @@ TEST(PlyReader, StanfordBunnyReferenceSurfaceKeepsItsScalars) {
 
 // ---- the bad-input corpus (fixtures/bad/ply_*.ply) --------------------------------------
 
-struct BadFile {
-  const char* name;
-  const char* location;  // "" when the problem concerns the whole file
-  const char* problem;   // a part of FileError::problem()
-};
-
-class PlyBadFile : public ::testing::TestWithParam<BadFile> {};
-
-TEST_P(PlyBadFile, ClearErrorNamingTheFileThePlaceAndTheProblem) {
-  const BadFile& bad = GetParam();
-  const std::string path = test::fixture_path(std::string("bad/") + bad.name);
-  ASSERT_TRUE(std::filesystem::exists(path)) << path;
-  try {
-    read_geometry(path);
-    FAIL() << bad.name << " was accepted";
-  } catch (const FileError& e) {
-    EXPECT_EQ(e.path(), path);
-    EXPECT_EQ(e.location(), bad.location) << e.what();
-    EXPECT_NE(e.problem().find(bad.problem), std::string::npos) << e.what();
-    EXPECT_EQ(std::string(e.what()).rfind(path, 0), 0u) << "message must start with the path: " << e.what();
-  }
-}
+using test::BadFileTest;
 
 INSTANTIATE_TEST_SUITE_P(
-    Corpus, PlyBadFile,
+    Ply, BadFileTest,
     ::testing::Values(
-        BadFile{"ply_empty.ply", "", "file is empty"},
-        BadFile{"ply_wrong_magic.ply", "line 1", "not a PLY file: the first line must be 'ply', found 'plx'"},
-        BadFile{"ply_unknown_format.ply", "line 2", "unknown PLY format 'binary_middle_endian'"},
-        BadFile{"ply_unknown_type.ply", "line 4", "unknown PLY type 'float128'"},
-        BadFile{"ply_property_before_element.ply", "line 3", "'property' before any 'element' line"},
-        BadFile{"ply_missing_end_header.ply", "line 7", "(is end_header missing?)"},
-        BadFile{"ply_header_ends_early.ply", "line 5", "missing end_header: the file ends inside the PLY header"},
-        BadFile{"ply_huge_vertex_count.ply", "byte 1127",
+        test::BadFile{"ply_empty.ply", "", "file is empty"},
+        test::BadFile{"ply_wrong_magic.ply", "line 1", "not a PLY file: the first line must be 'ply', found 'plx'"},
+        test::BadFile{"ply_unknown_format.ply", "line 2", "unknown PLY format 'binary_middle_endian'"},
+        test::BadFile{"ply_unknown_type.ply", "line 4", "unknown PLY type 'float128'"},
+        test::BadFile{"ply_property_before_element.ply", "line 3", "'property' before any 'element' line"},
+        test::BadFile{"ply_missing_end_header.ply", "line 7", "(is end_header missing?)"},
+        test::BadFile{"ply_header_ends_early.ply", "line 5", "missing end_header: the file ends inside the PLY header"},
+        test::BadFile{"ply_huge_vertex_count.ply", "byte 1127",
                 "element 'vertex' (header line 4) declares 1000000000000 records of at least 12 bytes each"},
-        BadFile{"ply_huge_face_count_ascii.ply", "line 7", "element 'face' declares 1000000000000 records"},
-        BadFile{"ply_truncated_binary.ply", "byte 147",
+        test::BadFile{"ply_huge_face_count_ascii.ply", "line 7", "element 'face' declares 1000000000000 records"},
+        test::BadFile{"ply_truncated_binary.ply", "byte 147",
                 "file is truncated or its header is corrupt: element 'vertex' (header line 3) declares 4 records "
                 "of at least 12 bytes each from byte 115"},
-        BadFile{"ply_truncated_faces.ply", "byte 218",
+        test::BadFile{"ply_truncated_faces.ply", "byte 218",
                 "face 1: list count 3 for property 'vertex_indices' needs 12 bytes, only 5 remain"},
-        BadFile{"ply_truncated_ascii.ply", "line 10", "file is truncated: the data ends in vertex 2 of 3"},
-        BadFile{"ply_nan_coordinate.ply", "line 9", "vertex 1: coordinate is not finite"},
-        BadFile{"ply_inf_normal_binary.ply", "byte 190", "vertex 1: normal is not finite"},
-        BadFile{"ply_not_a_number.ply", "line 9", "vertex 1: expected a number for property 'y', found 'zero'"},
-        BadFile{"ply_missing_z.ply", "line 3", "element 'vertex' has no scalar property 'z'"},
-        BadFile{"ply_index_out_of_range.ply", "line 14", "face 1: vertex index 7 is out of range [0, 3)"},
-        BadFile{"ply_negative_index.ply", "line 14", "face 1: vertex index -1 is out of range [0, 3)"},
-        BadFile{"ply_face_two_corners.ply", "line 14", "face 1 has 2 corners; a face needs at least 3"},
-        BadFile{"ply_negative_list_count.ply", "byte 217", "face 1: negative list count -1"},
-        BadFile{"ply_list_count_too_large.ply", "byte 204", "face 0: list count 4294967295"},
-        BadFile{"ply_float_list_count.ply", "line 8", "list count type 'float' must be an integer type"},
-        BadFile{"ply_range_grid_without_shape.ply", "line 8", "needs 'obj_info num_cols N' and 'obj_info num_rows N'"}),
-    [](const ::testing::TestParamInfo<BadFile>& param_info) {
-      std::string name = param_info.param.name;
-      name = name.substr(4, name.size() - 8);  // ply_<problem>.ply -> <problem>
-      return name;
-    });
+        test::BadFile{"ply_truncated_ascii.ply", "line 10", "file is truncated: the data ends in vertex 2 of 3"},
+        test::BadFile{"ply_nan_coordinate.ply", "line 9", "vertex 1: coordinate is not finite"},
+        test::BadFile{"ply_inf_normal_binary.ply", "byte 190", "vertex 1: normal is not finite"},
+        test::BadFile{"ply_not_a_number.ply", "line 9", "vertex 1: expected a number for property 'y', found 'zero'"},
+        test::BadFile{"ply_missing_z.ply", "line 3", "element 'vertex' has no scalar property 'z'"},
+        test::BadFile{"ply_index_out_of_range.ply", "line 14", "face 1: vertex index 7 is out of range [0, 3)"},
+        test::BadFile{"ply_negative_index.ply", "line 14", "face 1: vertex index -1 is out of range [0, 3)"},
+        test::BadFile{"ply_face_two_corners.ply", "line 14", "face 1 has 2 corners; a face needs at least 3"},
+        test::BadFile{"ply_negative_list_count.ply", "byte 217", "face 1: negative list count -1"},
+        test::BadFile{"ply_list_count_too_large.ply", "byte 204", "face 0: list count 4294967295"},
+        test::BadFile{"ply_float_list_count.ply", "line 8", "list count type 'float' must be an integer type"},
+        test::BadFile{"ply_range_grid_without_shape.ply", "line 8", "needs 'obj_info num_cols N' and 'obj_info num_rows N'"}),
+    test::bad_file_test_name);
 
 TEST(PlyReader, HugeCountsInMemoryAreRefusedBeforeAllocating) {
   // Every element kind, with counts whose byte size overflows 64 bits when multiplied naively

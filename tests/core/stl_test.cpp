@@ -3,6 +3,7 @@
 #include "osteon/core/atomic_file.h"
 #include "osteon/core/error.h"
 #include "osteon/core/io.h"
+#include "bad_file_test.h"
 #include "test_paths.h"
 
 #include <gtest/gtest.h>
@@ -273,48 +274,25 @@ TEST(StlWriter, RefusesCoordinatesBeyondFloat32AndBigEndian) {
 
 // ---- bad input -------------------------------------------------------------------------
 
-struct BadFile {
-  const char* file;
-  const char* location;
-  const char* problem;
-};
-
-class StlBadFile : public ::testing::TestWithParam<BadFile> {};
-
-TEST_P(StlBadFile, NamesTheFileThePlaceAndTheProblem) {
-  const BadFile& bad = GetParam();
-  const std::string path = test::fixture_path(std::string("bad/") + bad.file);
-  try {
-    read_geometry(path);
-    FAIL() << bad.file << " was accepted";
-  } catch (const FileError& e) {
-    EXPECT_EQ(e.path(), path);
-    EXPECT_EQ(std::string(e.what()).rfind(path, 0), 0u) << e.what();
-    EXPECT_EQ(e.location(), bad.location) << e.what();
-    EXPECT_NE(e.problem().find(bad.problem), std::string::npos) << e.what();
-  }
-}
+using test::BadFileTest;
 
 INSTANTIATE_TEST_SUITE_P(
-    Stl, StlBadFile,
+    Stl, BadFileTest,
     ::testing::Values(
-        BadFile{"stl_truncated.stl", "byte 80",
+        test::BadFile{"stl_truncated.stl", "byte 80",
                 "header claims 2 facets, which need 184 bytes, but the file has 159 (truncated"},
-        BadFile{"stl_claims_huge_count.stl", "byte 80",
+        test::BadFile{"stl_claims_huge_count.stl", "byte 80",
                 "header claims 4294967295 facets, which need 214748364834 bytes, but the file has 134"},
-        BadFile{"stl_trailing_bytes.stl", "byte 80", "but the file has 140 (trailing data"},
-        BadFile{"stl_too_short.stl", "", "too short for a binary STL (40 bytes"},
-        BadFile{"stl_nan_vertex.stl", "byte 124", "facet 0: vertex coordinate is NaN or infinite"},
-        BadFile{"stl_ascii_truncated.stl", "line 6", "file ends inside a facet's loop, before 'endloop' (truncated?)"},
-        BadFile{"stl_ascii_no_endsolid.stl", "line 9", "file ends inside solid 'cube' without 'endsolid'"},
-        BadFile{"stl_ascii_garbage_number.stl", "line 5", "expected a number for the vertex coordinates, found '1.0.0'"},
-        BadFile{"stl_ascii_two_vertex_loop.stl", "line 6", "a facet needs 3 vertices, its loop has 2"},
-        BadFile{"stl_ascii_inf_vertex.stl", "line 4", "vertex coordinate is NaN or infinite"},
-        BadFile{"stl_ascii_missing_loop.stl", "line 3", "expected 'outer' in a facet, found 'vertex'"}),
-    [](const ::testing::TestParamInfo<BadFile>& param_info) {
-      std::string name = param_info.param.file;
-      return name.substr(0, name.find('.'));
-    });
+        test::BadFile{"stl_trailing_bytes.stl", "byte 80", "but the file has 140 (trailing data"},
+        test::BadFile{"stl_too_short.stl", "", "too short for a binary STL (40 bytes"},
+        test::BadFile{"stl_nan_vertex.stl", "byte 124", "facet 0: vertex coordinate is NaN or infinite"},
+        test::BadFile{"stl_ascii_truncated.stl", "line 6", "file ends inside a facet's loop, before 'endloop' (truncated?)"},
+        test::BadFile{"stl_ascii_no_endsolid.stl", "line 9", "file ends inside solid 'cube' without 'endsolid'"},
+        test::BadFile{"stl_ascii_garbage_number.stl", "line 5", "expected a number for the vertex coordinates, found '1.0.0'"},
+        test::BadFile{"stl_ascii_two_vertex_loop.stl", "line 6", "a facet needs 3 vertices, its loop has 2"},
+        test::BadFile{"stl_ascii_inf_vertex.stl", "line 4", "vertex coordinate is NaN or infinite"},
+        test::BadFile{"stl_ascii_missing_loop.stl", "line 3", "expected 'outer' in a facet, found 'vertex'"}),
+    test::bad_file_test_name);
 
 }  // namespace
 }  // namespace osteon

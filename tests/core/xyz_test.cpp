@@ -3,6 +3,7 @@
 #include "osteon/core/atomic_file.h"
 #include "osteon/core/error.h"
 #include "osteon/core/io.h"
+#include "bad_file_test.h"
 #include "test_paths.h"
 
 #include <gtest/gtest.h>
@@ -194,49 +195,26 @@ TEST(XyzDetection, ContentAndExtension) {
 
 // ---- bad input -------------------------------------------------------------------------
 
-struct BadFile {
-  const char* file;
-  const char* location;
-  const char* problem;
-};
-
-class XyzBadFile : public ::testing::TestWithParam<BadFile> {};
-
-TEST_P(XyzBadFile, NamesTheFileThePlaceAndTheProblem) {
-  const BadFile& bad = GetParam();
-  const std::string path = test::fixture_path(std::string("bad/") + bad.file);
-  try {
-    read_geometry(path);
-    FAIL() << bad.file << " was accepted";
-  } catch (const FileError& e) {
-    EXPECT_EQ(e.path(), path);
-    EXPECT_EQ(std::string(e.what()).rfind(path, 0), 0u) << e.what();
-    EXPECT_EQ(e.location(), bad.location) << e.what();
-    EXPECT_NE(e.problem().find(bad.problem), std::string::npos) << e.what();
-  }
-}
+using test::BadFileTest;
 
 INSTANTIATE_TEST_SUITE_P(
-    Xyz, XyzBadFile,
+    Xyz, BadFileTest,
     ::testing::Values(
-        BadFile{"xyz_ragged_columns.xyz", "line 4",
+        test::BadFile{"xyz_ragged_columns.xyz", "line 4",
                 "4 columns, but the first data line (line 2) has 3: every line must have the same number of columns"},
-        BadFile{"xyz_nan.xyz", "line 3", "x, y or z is NaN or infinite"},
-        BadFile{"xyz_inf.asc", "line 2", "x, y or z is NaN or infinite"},
-        BadFile{"xyz_nan_with_header.csv", "line 3", "'z' is NaN or infinite"},
-        BadFile{"xyz_garbage.xyz", "line 3", "column 2: expected a number, found '2.0f'"},
-        BadFile{"xyz_two_columns.xyz", "line 1", "a point needs at least 3 columns (x y z), found 2"},
-        BadFile{"xyz_header_without_xyz.csv", "line 1",
+        test::BadFile{"xyz_nan.xyz", "line 3", "x, y or z is NaN or infinite"},
+        test::BadFile{"xyz_inf.asc", "line 2", "x, y or z is NaN or infinite"},
+        test::BadFile{"xyz_nan_with_header.csv", "line 3", "'z' is NaN or infinite"},
+        test::BadFile{"xyz_garbage.xyz", "line 3", "column 2: expected a number, found '2.0f'"},
+        test::BadFile{"xyz_two_columns.xyz", "line 1", "a point needs at least 3 columns (x y z), found 2"},
+        test::BadFile{"xyz_header_without_xyz.csv", "line 1",
                 "expected numbers or a header line naming the x, y and z columns, found 'a'"},
-        BadFile{"xyz_header_count_mismatch.csv", "line 2", "4 columns, but the header (line 1) names 3"},
-        BadFile{"xyz_duplicate_column.csv", "line 2", "the header names the column 'x' twice"},
-        BadFile{"xyz_nan_normal.xyz", "", "the normal of point 2 (the data line of that number) is NaN or infinite"},
-        BadFile{"xyz_decimal_commas.asc", "line 1", "decimal commas"},
-        BadFile{"xyz_only_comments.xyz", "", "no data lines: the file holds no points"}),
-    [](const ::testing::TestParamInfo<BadFile>& param_info) {
-      std::string name = param_info.param.file;
-      return name.substr(0, name.find('.'));
-    });
+        test::BadFile{"xyz_header_count_mismatch.csv", "line 2", "4 columns, but the header (line 1) names 3"},
+        test::BadFile{"xyz_duplicate_column.csv", "line 2", "the header names the column 'x' twice"},
+        test::BadFile{"xyz_nan_normal.xyz", "", "the normal of point 2 (the data line of that number) is NaN or infinite"},
+        test::BadFile{"xyz_decimal_commas.asc", "line 1", "decimal commas"},
+        test::BadFile{"xyz_only_comments.xyz", "", "no data lines: the file holds no points"}),
+    test::bad_file_test_name);
 
 }  // namespace
 }  // namespace osteon
