@@ -352,5 +352,19 @@ void append_number(std::string& out, std::int64_t value) {
   out.append(buffer.data(), ec == std::errc() ? static_cast<std::size_t>(end - buffer.data()) : 0);
 }
 
+void append_row(std::string& out, const Points3& M, Eigen::Index row, bool leading_space) {
+  for (int k = 0; k < 3; ++k) {
+    if (k > 0 || leading_space) out += ' ';
+    append_number(out, M(row, k));
+  }
+}
+
+void normalise_unless_unit(double* n) {
+  const double length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  if (length > 0 && std::abs(length - 1.0) > 1e-12) {
+    for (int k = 0; k < 3; ++k) n[k] /= length;
+  }
+}
+
 }  // namespace detail
 }  // namespace osteon

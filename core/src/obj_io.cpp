@@ -170,11 +170,7 @@ class ObjReader {
     if (!std::isfinite(n[0]) || !std::isfinite(n[1]) || !std::isfinite(n[2])) {
       cur.fail("normal component is NaN or infinite");
     }
-    // Unit normals stay bit-identical so that a write/read round trip is exact.
-    const double length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-    if (length > 0 && std::abs(length - 1.0) > 1e-12) {
-      for (double& value : n) value /= length;
-    }
+    normalise_unless_unit(n.data());
     normals_.insert(normals_.end(), n.begin(), n.end());
   }
 
@@ -422,10 +418,7 @@ std::string write_obj(const MeshView& mesh, const std::vector<std::string>& comm
   }
   for (Eigen::Index i = 0; i < mesh.n_vertices(); ++i) {
     out += 'v';
-    for (int k = 0; k < 3; ++k) {
-      out += ' ';
-      append_number(out, mesh.V(i, k));
-    }
+    append_row(out, mesh.V, i, true);
     if (mesh.has_colors()) {
       // MeshLab's per-vertex colour extension: 0..1 floats after x y z.
       for (int k = 0; k < 3; ++k) {
@@ -438,10 +431,7 @@ std::string write_obj(const MeshView& mesh, const std::vector<std::string>& comm
   if (mesh.has_normals()) {
     for (Eigen::Index i = 0; i < mesh.n_vertices(); ++i) {
       out += "vn";
-      for (int k = 0; k < 3; ++k) {
-        out += ' ';
-        append_number(out, mesh.N(i, k));
-      }
+      append_row(out, mesh.N, i, true);
       out += '\n';
     }
   }

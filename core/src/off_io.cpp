@@ -197,10 +197,7 @@ class OffReader {
         if (!std::isfinite(n3[0]) || !std::isfinite(n3[1]) || !std::isfinite(n3[2])) {
           cur_.fail("vertex normal is NaN or infinite");
         }
-        const double length = std::sqrt(n3[0] * n3[0] + n3[1] * n3[1] + n3[2] * n3[2]);
-        if (length > 0 && std::abs(length - 1.0) > 1e-12) {
-          for (double& value : n3) value /= length;
-        }
+        normalise_unless_unit(n3.data());
         normals_.insert(normals_.end(), n3.begin(), n3.end());
         k = 3;
       }
@@ -370,16 +367,8 @@ std::string write_off(const MeshView& mesh, const std::vector<std::string>& comm
   append_number(out, std::int64_t{mesh.n_faces()});
   out += " 0\n";
   for (Eigen::Index i = 0; i < mesh.n_vertices(); ++i) {
-    for (int k = 0; k < 3; ++k) {
-      if (k > 0) out += ' ';
-      append_number(out, mesh.V(i, k));
-    }
-    if (mesh.has_normals()) {
-      for (int k = 0; k < 3; ++k) {
-        out += ' ';
-        append_number(out, mesh.N(i, k));
-      }
-    }
+    append_row(out, mesh.V, i, false);
+    if (mesh.has_normals()) append_row(out, mesh.N, i, true);
     if (mesh.has_colors()) {
       // 0..255 integers with alpha 255, as MeshLab writes: the 255 keeps the file unambiguous
       // for readers that tell 0..1 floats from integers by the largest value.

@@ -160,16 +160,8 @@ void write_ascii_body(const MeshView& mesh, std::string& out) {
   out.reserve(out.size() + static_cast<std::size_t>(n_v) * (values_per_vertex * 21 + 12) +
               static_cast<std::size_t>(mesh.n_faces()) * (3 * 11 + 2 + mesh.face_scalars.size() * 21));
   for (Eigen::Index i = 0; i < n_v; ++i) {
-    for (int k = 0; k < 3; ++k) {
-      if (k) out += ' ';
-      append_number(out, mesh.V(i, k));
-    }
-    if (mesh.has_normals()) {
-      for (int k = 0; k < 3; ++k) {
-        out += ' ';
-        append_number(out, mesh.N(i, k));
-      }
-    }
+    append_row(out, mesh.V, i, false);
+    if (mesh.has_normals()) append_row(out, mesh.N, i, true);
     if (mesh.has_colors()) {
       for (int k = 0; k < 3; ++k) {
         out += ' ';

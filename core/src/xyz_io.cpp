@@ -367,8 +367,7 @@ class XyzReader {
           throw FileError(path_, "", "the normal of point " + std::to_string(i + 1) +
                                          " (the data line of that number) is NaN or infinite");
         }
-        const double length = v.norm();
-        if (length > 0 && std::abs(length - 1.0) > 1e-12) v /= length;
+        normalise_unless_unit(v.data());
         mesh.N.row(i) = v.transpose();
       }
     }
@@ -440,16 +439,8 @@ std::string write_xyz(const MeshView& mesh, const std::vector<std::string>& comm
   // "//" variant) maps columns by it.
   out += mesh.has_normals() ? "# x y z nx ny nz\n" : "# x y z\n";
   for (Eigen::Index i = 0; i < mesh.n_vertices(); ++i) {
-    for (int k = 0; k < 3; ++k) {
-      if (k > 0) out += ' ';
-      append_number(out, mesh.V(i, k));
-    }
-    if (mesh.has_normals()) {
-      for (int k = 0; k < 3; ++k) {
-        out += ' ';
-        append_number(out, mesh.N(i, k));
-      }
-    }
+    append_row(out, mesh.V, i, false);
+    if (mesh.has_normals()) append_row(out, mesh.N, i, true);
     out += '\n';
   }
   return out;

@@ -56,5 +56,11 @@ void write_pcd_file(const std::string& path, const MeshView& points, Encoding en
 /// Shortest decimal that round-trips (std::to_chars), locale-independent; for every text writer.
 void append_number(std::string& out, double value);
 void append_number(std::string& out, std::int64_t value);
+/// The three values of row `row` of M, space-separated, after a space when leading_space.
+void append_row(std::string& out, const Points3& M, Eigen::Index row, bool leading_space);
+
+/// Scales n[0..2] to unit length unless it is zero or already unit to 1e-12, so that unit
+/// normals stay bit-identical through a write/read round trip. Readers call it on file normals.
+void normalise_unless_unit(double* n);
 
 }  // namespace osteon::detail
