@@ -5,12 +5,15 @@ configure_file(build_info.h.in "${CMAKE_CURRENT_BINARY_DIR}/generated/build_info
 add_executable(osteon
   main.cpp
   cli_common.cpp
+  json_fields.cpp
   cmd_convert.cpp
   cmd_info.cpp
+  cmd_measure.cpp
   cmd_scan_sim.cpp)
 target_include_directories(osteon PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated" .)
 target_link_libraries(osteon PRIVATE
   osteon_options osteon_warnings
   osteon::core
+  osteon::metrics
   osteon::sim
-  CLI11::CLI11 nlohmann_json::nlohmann_json)
+  CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)

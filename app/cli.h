@@ -16,6 +16,7 @@ namespace osteon::cli {
 
 void add_convert(CLI::App& app);
 void add_info(CLI::App& app);
+void add_measure(CLI::App& app);
 void add_scan_sim(CLI::App& app);
 
 /// Options every subcommand that reads geometry shares: `--unit` and `--format`.

@@ -1,5 +1,6 @@
 // osteon info FILE [--json]: what a file holds; the first command a user runs on a new scan.
 #include "cli.h"
+#include "json_fields.h"
 
 #include "osteon/core/io.h"
 #include "osteon/core/topology.h"
@@ -21,32 +22,6 @@ struct InfoOptions {
   InputOptions input;
   bool json = false;
 };
-
-nlohmann::ordered_json vector_json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
-nlohmann::ordered_json topology_json(const MeshTopology& t) {
-  nlohmann::ordered_json j;
-  j["vertices"] = t.n_vertices;
-  j["referenced_vertices"] = t.n_referenced_vertices;
-  j["isolated_vertices"] = t.n_isolated_vertices;
-  j["faces"] = t.n_faces;
-  j["edges"] = t.n_edges;
-  j["boundary_edges"] = t.n_boundary_edges;
-  j["boundary_loops"] = t.n_boundary_loops;
-  j["non_manifold_edges"] = t.n_non_manifold_edges;
-  j["non_manifold_vertices"] = t.n_non_manifold_vertices;
-  j["components"] = t.n_components;
-  j["degenerate_faces"] = t.n_degenerate_faces;
-  j["zero_area_faces"] = t.n_zero_area_faces;
-  j["duplicate_faces"] = t.n_duplicate_faces;
-  j["inconsistently_oriented_edges"] = t.n_inconsistent_edges;
-  j["euler_characteristic"] = t.euler_characteristic;
-  j["closed"] = t.is_closed;
-  j["manifold"] = t.is_manifold;
-  j["oriented"] = t.is_oriented;
-  j["genus"] = t.has_genus ? nlohmann::ordered_json(t.genus) : nlohmann::ordered_json(nullptr);
-  return j;
-}
 
 nlohmann::ordered_json info_json(const GeometryData& data, const std::optional<MeshTopology>& topology,
                                  double scale_to_mm) {

@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   osteon::cli::add_info(app);
   osteon::cli::add_convert(app);
   osteon::cli::add_scan_sim(app);
+  osteon::cli::add_measure(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

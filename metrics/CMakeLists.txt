@@ -5,5 +5,9 @@
 osteon_add_library(metrics
   SOURCES
     src/statistics.cpp
+    src/mass_properties.cpp
+    src/curvature.cpp
+    src/mesh_quality.cpp
+    src/self_intersections.cpp
   PUBLIC_DEPS osteon::core
   PRIVATE_DEPS embree TBB::tbb nanoflann::nanoflann CGAL::CGAL)

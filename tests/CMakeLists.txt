@@ -49,6 +49,7 @@ add_dependencies(osteon_sim_tests osteon)
 osteon_add_test_executable(osteon_cli_tests
   SOURCES
     app/cli_test.cpp
+    app/cli_measure_test.cpp
   DEPS osteon::core nlohmann_json::nlohmann_json)
 add_dependencies(osteon_cli_tests osteon)
 
@@ -59,4 +60,7 @@ add_test(NAME header_hygiene
 osteon_add_test_executable(osteon_metrics_tests
   SOURCES
     metrics/statistics_test.cpp
-  DEPS osteon::metrics osteon::sim)
+    metrics/mass_properties_test.cpp
+    metrics/curvature_test.cpp
+    metrics/mesh_quality_test.cpp
+  DEPS osteon::metrics osteon::sim TBB::tbb)
