@@ -15,6 +15,7 @@ class App;
 namespace osteon::cli {
 
 void add_convert(CLI::App& app);
+void add_distance(CLI::App& app);
 void add_info(CLI::App& app);
 void add_measure(CLI::App& app);
 void add_scan_sim(CLI::App& app);

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   osteon::cli::add_info(app);
   osteon::cli::add_convert(app);
+  osteon::cli::add_distance(app);
   osteon::cli::add_scan_sim(app);
   osteon::cli::add_measure(app);
   try {

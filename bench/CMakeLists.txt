@@ -23,3 +23,12 @@ add_executable(osteon_ply_read_timer ply_read_timer.cpp)
 target_include_directories(osteon_ply_read_timer PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
 target_link_libraries(osteon_ply_read_timer PRIVATE osteon_options osteon_warnings osteon::core)
 add_dependencies(osteon_benchmarks osteon_ply_read_timer)
+
+# Point-to-surface distance: SurfaceIndex build/query throughput (Google Benchmark) ...
+osteon_add_benchmark(osteon_distance_bench SOURCES distance_bench.cpp DEPS osteon::metrics osteon::sim osteon::core)
+# ... and the generator of the paper-scale case for distance_vs_open3d.sh (Loop subdivision by
+# OpenMesh, synthetic scan); not a Google benchmark.
+add_executable(osteon_distance_bench_data distance_bench_data.cpp)
+target_link_libraries(osteon_distance_bench_data PRIVATE osteon_options osteon_warnings osteon::core
+  OpenMeshCore OpenMeshTools)
+add_dependencies(osteon_benchmarks osteon_distance_bench_data)

@@ -9,5 +9,7 @@ osteon_add_library(metrics
     src/curvature.cpp
     src/mesh_quality.cpp
     src/self_intersections.cpp
+    src/surface_index.cpp
+    src/distance.cpp
   PUBLIC_DEPS osteon::core
   PRIVATE_DEPS embree TBB::tbb nanoflann::nanoflann CGAL::CGAL)

@@ -49,6 +49,7 @@ add_dependencies(osteon_sim_tests osteon)
 osteon_add_test_executable(osteon_cli_tests
   SOURCES
     app/cli_test.cpp
+    app/cli_distance_test.cpp
     app/cli_measure_test.cpp
   DEPS osteon::core nlohmann_json::nlohmann_json)
 add_dependencies(osteon_cli_tests osteon)
@@ -63,4 +64,6 @@ osteon_add_test_executable(osteon_metrics_tests
     metrics/mass_properties_test.cpp
     metrics/curvature_test.cpp
     metrics/mesh_quality_test.cpp
+    metrics/surface_index_test.cpp
+    metrics/distance_test.cpp
   DEPS osteon::metrics osteon::sim TBB::tbb)

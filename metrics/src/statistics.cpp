@@ -2,6 +2,8 @@
 
 #include "osteon/core/error.h"
 
+#include <tbb/parallel_sort.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -50,23 +52,26 @@ struct SortedSample {
   double total_weight = 0;
 
   SortedSample(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights) {
-    std::vector<Eigen::Index> order;
-    order.reserve(static_cast<std::size_t>(values.size()));
+    // Sorting (value, index) pairs is the stable sort by value (ties keep index order, which
+    // fixes the plotting positions of tied weighted values), and unlike an indirect
+    // std::stable_sort it runs in parallel: this sort dominates the statistics of a scan.
+    std::vector<std::pair<double, Eigen::Index>> sorted;
+    sorted.reserve(static_cast<std::size_t>(values.size()));
     for (Eigen::Index i = 0; i < values.size(); ++i) {
-      if (!weights || (*weights)[i] > 0) order.push_back(i);
+      if (!weights || (*weights)[i] > 0) sorted.emplace_back(values[i], i);
     }
-    std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return values[a] < values[b]; });
+    tbb::parallel_sort(sorted.begin(), sorted.end());
     CompensatedSum total;
-    for (Eigen::Index i : order) total.add(weights ? (*weights)[i] : 1.0);
+    for (const auto& [value, i] : sorted) total.add(weights ? (*weights)[i] : 1.0);
     total_weight = total.value();
-    x.reserve(order.size());
-    position.reserve(order.size());
+    x.resize(sorted.size());
+    position.resize(sorted.size());
     CompensatedSum cumulative;
-    for (Eigen::Index i : order) {
-      const double w = weights ? (*weights)[i] : 1.0;
+    for (std::size_t k = 0; k < sorted.size(); ++k) {
+      const double w = weights ? (*weights)[sorted[k].second] : 1.0;
       cumulative.add(w);
-      x.push_back(values[i]);
-      position.push_back((cumulative.value() - 0.5 * w) / total_weight);
+      x[k] = sorted[k].first;
+      position[k] = (cumulative.value() - 0.5 * w) / total_weight;
     }
   }
 

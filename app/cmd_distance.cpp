@@ -1,0 +1,358 @@
+// osteon distance SCAN MESH: point-to-surface error from every scan point to a mesh.
+#include "cli.h"
+
+#include "osteon/core/error.h"
+#include "osteon/core/io.h"
+#include "osteon/metrics/distance.h"
+#include "osteon/metrics/surface_index.h"
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <sys/resource.h>
+
+namespace osteon::cli {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct DistanceCommand {
+  std::string scan_path;
+  std::string mesh_path;
+  InputOptions input;
+  bool force_signed = false;
+  std::string out_path;
+  std::string colored_path;
+  bool json = false;
+  std::optional<double> max_distance_mm;
+  std::vector<double> tolerances_mm = {0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0};
+  int histogram_bins = 40;
+  std::optional<double> histogram_max_mm;
+  std::optional<double> color_max_mm;
+  int threads = 0;  // 0: all cores
+};
+
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+// CPU time of the whole process (all threads) [s]: on a shared machine, wall time says how long
+// a user waited, CPU time how much work was done.
+double process_cpu_s() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  auto seconds = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
+  return seconds(usage.ru_utime) + seconds(usage.ru_stime);
+}
+
+std::string fixed(double value, int decimals) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", decimals, value);
+  return text;
+}
+
+// JSON number, or null for NaN/Inf (B13: a reason goes next to it where one is needed).
+nlohmann::ordered_json number(double x) { return std::isfinite(x) ? nlohmann::ordered_json(x) : nullptr; }
+nlohmann::ordered_json number(const std::optional<double>& x) { return x ? number(*x) : nullptr; }
+
+// Refuse to write over an input: the tool never modifies what it measures.
+void check_output_spares_inputs(const std::string& out, const char* flag, const DistanceCommand& c) {
+  if (out.empty()) return;
+  std::error_code ec;
+  for (const std::string& input : {c.scan_path, c.mesh_path}) {
+    if (std::filesystem::exists(out, ec) && std::filesystem::equivalent(out, input, ec)) {
+      throw InvalidInput(std::string(flag) + " '" + out + "' is an input file; choose another output path");
+    }
+  }
+}
+
+// ---- colour maps (documented in docs/metrics.md) ----
+
+struct Rgb {
+  double r, g, b;
+};
+
+// Piecewise-linear interpolation between equally spaced anchors, t in [0, 1].
+std::array<std::uint8_t, 3> sample(const std::vector<Rgb>& anchors, double t) {
+  t = std::clamp(t, 0.0, 1.0);
+  const double x = t * static_cast<double>(anchors.size() - 1);
+  const auto k = std::min(static_cast<std::size_t>(x), anchors.size() - 2);
+  const double u = x - static_cast<double>(k);
+  const Rgb& a = anchors[k];
+  const Rgb& b = anchors[k + 1];
+  auto channel = [u](double p, double q) { return static_cast<std::uint8_t>(std::lround(p + u * (q - p))); };
+  return {channel(a.r, b.r), channel(a.g, b.g), channel(a.b, b.b)};
+}
+
+// Matplotlib's viridis (van der Walt & Smith 2015) at t = 0, 0.1, ..., 1: perceptually uniform,
+// readable in grey and by colour-blind readers; for unsigned distances.
+const std::vector<Rgb> kViridis = {{68, 1, 84},    {72, 36, 117},  {65, 68, 135},  {53, 95, 141},
+                                   {42, 120, 142}, {33, 145, 140}, {34, 168, 132}, {68, 191, 112},
+                                   {122, 209, 81}, {189, 223, 38}, {253, 231, 37}};
+// Moreland's diverging cool-warm map (Moreland 2009, as matplotlib's "coolwarm") at t = 0,
+// 0.25, 0.5, 0.75, 1: blue inside, light grey on the surface, red outside; for signed distances.
+const std::vector<Rgb> kCoolWarm = {{59, 76, 192}, {141, 176, 254}, {221, 221, 221}, {244, 154, 123}, {180, 4, 38}};
+// Points whose sign is undefined (open mesh) in a signed map.
+constexpr std::array<std::uint8_t, 3> kUndefinedColour = {0, 0, 0};
+
+PointCloud scan_with_fields(const PointCloud& scan, const metrics::PointToSurfaceResult& r,
+                            std::vector<std::string>& dropped) {
+  PointCloud out;
+  out.P = scan.P;
+  out.N = scan.N;
+  out.C = scan.C;
+  const std::vector<std::string> ours = {"distance", "signed_distance", "face", "bary0", "bary1", "bary2"};
+  for (const ScalarField& field : scan.scalars) {
+    if (std::find(ours.begin(), ours.end(), field.name) != ours.end()) {
+      dropped.push_back(field.name);
+    } else {
+      out.scalars.push_back(field);
+    }
+  }
+  out.scalars.push_back({"distance", r.distance_mm});
+  if (r.signed_computed) out.scalars.push_back({"signed_distance", r.signed_distance_mm});
+  out.scalars.push_back({"face", r.face.cast<double>()});
+  for (int k = 0; k < 3; ++k) out.scalars.push_back({"bary" + std::to_string(k), r.barycentric.col(k)});
+  return out;
+}
+
+void run_distance(const DistanceCommand& c) {
+  const auto start = Clock::now();
+  std::optional<tbb::global_control> thread_limit;
+  if (c.threads < 0) throw InvalidInput("--threads must be >= 0 (0: all cores), got " + std::to_string(c.threads));
+  if (c.threads > 0) {
+    thread_limit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(c.threads));
+  }
+  if (c.histogram_bins < 1) throw InvalidInput("--histogram-bins must be >= 1, got " + std::to_string(c.histogram_bins));
+  if (c.max_distance_mm && !(*c.max_distance_mm > 0)) {
+    throw InvalidInput("--max-distance-mm must be > 0, got " + std::to_string(*c.max_distance_mm));
+  }
+  for (const double t : c.tolerances_mm) {
+    if (!(t > 0)) throw InvalidInput("--tolerance-mm: every tolerance must be > 0 mm, got " + std::to_string(t));
+  }
+  if (c.color_max_mm && !(*c.color_max_mm > 0)) {
+    throw InvalidInput("--color-max-mm must be > 0, got " + std::to_string(*c.color_max_mm));
+  }
+  check_output_spares_inputs(c.out_path, "--out", c);
+  check_output_spares_inputs(c.colored_path, "--colored", c);
+  const ReadOptions read = to_read_options(c.input);
+
+  auto phase = Clock::now();
+  const double cpu_start = process_cpu_s();
+  const PointCloud scan = read_point_cloud(c.scan_path, read);
+  const double load_scan_s = seconds_since(phase);
+  if (scan.n_points() == 0) throw InvalidInput("scan '" + c.scan_path + "' holds no points");
+  phase = Clock::now();
+  const TriMesh mesh = read_mesh(c.mesh_path, read);
+  const double load_mesh_s = seconds_since(phase);
+
+  const double cpu_loaded = process_cpu_s();
+  phase = Clock::now();
+  const metrics::SurfaceIndex index(mesh);
+  const double build_s = seconds_since(phase);
+  const double cpu_built = process_cpu_s();
+
+  metrics::PointToSurfaceOptions options;
+  options.sign = c.force_signed ? metrics::SignMode::Always : metrics::SignMode::Auto;
+  options.statistics.tolerances_mm = c.tolerances_mm;
+  options.statistics.max_distance_mm = c.max_distance_mm;
+  options.statistics.histogram_bins = c.histogram_bins;
+  options.statistics.histogram_max_mm = c.histogram_max_mm;
+  options.keep_barycentrics = !c.out_path.empty();  // only the per-point PLY uses them
+  const metrics::PointToSurfaceResult r = metrics::point_to_surface(scan.P, index, options);
+  const double cpu_measured = process_cpu_s();
+  const metrics::DistanceStatistics& st = r.statistics;
+  const metrics::ValueSummary& s = st.summary;
+
+  phase = Clock::now();
+  std::vector<std::string> dropped;
+  if (!c.out_path.empty()) {
+    WriteOptions write;
+    write.comments = {"osteon distance: per-point distance from '" + c.scan_path + "' to '" + c.mesh_path + "'",
+                      "distance: unsigned distance to the closest point of the mesh [mm]",
+                      "face: index of the closest triangle (lowest index on ties); bary0..2: barycentric "
+                      "weights of its corners",
+                      "x, y, z as read (in mm)"};
+    if (r.signed_computed) {
+      write.comments.push_back("signed_distance [mm]: positive outside, negative inside, nan where undefined");
+    }
+    write_point_cloud(c.out_path, scan_with_fields(scan, r, dropped), write);
+  }
+  std::optional<double> colour_scale_mm;
+  if (!c.colored_path.empty()) {
+    // Default scale: the P99 of the distances, so that a few outliers do not wash the map out.
+    colour_scale_mm = c.color_max_mm ? *c.color_max_mm : (s.p99 > 0 ? s.p99 : 1.0);
+    PointCloud coloured;
+    coloured.P = scan.P;
+    coloured.N = scan.N;
+    coloured.C.resize(scan.n_points(), 3);
+    WriteOptions write;
+    for (Eigen::Index i = 0; i < scan.n_points(); ++i) {
+      std::array<std::uint8_t, 3> rgb;
+      if (r.signed_computed) {
+        const double v = r.signed_distance_mm[i];
+        rgb = std::isnan(v) ? kUndefinedColour : sample(kCoolWarm, 0.5 + 0.5 * v / *colour_scale_mm);
+      } else {
+        rgb = sample(kViridis, r.distance_mm[i] / *colour_scale_mm);
+      }
+      coloured.C.row(i) << rgb[0], rgb[1], rgb[2];
+    }
+    coloured.scalars.push_back({"distance", r.distance_mm});
+    if (r.signed_computed) coloured.scalars.push_back({"signed_distance", r.signed_distance_mm});
+    const std::string scale = fixed(*colour_scale_mm, 6);
+    write.comments = {"osteon distance colour map from '" + c.scan_path + "' to '" + c.mesh_path + "'"};
+    if (r.signed_computed) {
+      write.comments.push_back("colour map: cool-warm (Moreland 2009) of signed_distance, -" + scale +
+                               " mm = blue (59,76,192), 0 mm = grey (221,221,221), +" + scale +
+                               " mm = red (180,4,38), clamped beyond; black = sign undefined");
+    } else {
+      write.comments.push_back("colour map: viridis of distance, 0 mm = (68,1,84) to " + scale +
+                               " mm = (253,231,37), clamped beyond");
+    }
+    write_point_cloud(c.colored_path, coloured, write);
+  }
+  const double write_s = seconds_since(phase);
+
+  nlohmann::ordered_json j;
+  j["schema"] = "osteon.distance/1";
+  j["scan"] = {{"path", c.scan_path}, {"points", scan.n_points()}};
+  j["mesh"] = {{"path", c.mesh_path},
+               {"vertices", mesh.n_vertices()},
+               {"faces", mesh.n_faces()},
+               {"closed", r.mesh_closed},
+               {"degenerate_faces", index.n_degenerate_faces()}};
+  j["unit"] = "mm";
+  j["signed"] = r.signed_computed;
+  j["count"] = s.count;
+  j["mean_mm"] = s.mean;
+  j["rms_mm"] = s.rms;
+  j["sd_mm"] = s.sd;
+  j["min_mm"] = s.min;
+  j["median_mm"] = s.median;
+  j["p90_mm"] = s.p90;
+  j["p95_mm"] = s.p95;
+  j["p99_mm"] = s.p99;
+  j["max_mm"] = s.max;
+  j["mean_signed_mm"] = number(st.mean_signed_mm);
+  j["sd_signed_mm"] = number(st.sd_signed_mm);
+  j["n_signed"] = st.n_signed;
+  if (!r.signed_computed) j["signed_reason"] = "mesh is open or non-manifold (use --signed to force)";
+  j["sign_undefined"] = r.n_sign_undefined;
+  nlohmann::ordered_json within = nlohmann::ordered_json::array();
+  for (std::size_t k = 0; k < st.tolerances_mm.size(); ++k) {
+    within.push_back({{"tolerance_mm", st.tolerances_mm[k]}, {"share", st.share_within[k]}});
+  }
+  j["share_within"] = within;
+  j["histogram"] = {{"edges_mm", st.histogram.edges_mm},
+                    {"counts", st.histogram.counts},
+                    {"weight_fractions", st.histogram.weight_fractions}};
+  j["cut_off_mm"] = number(st.max_distance_mm);
+  j["n_excluded"] = st.n_excluded;
+  j["excluded_fraction"] = st.excluded_weight_fraction;
+  j["timings_s"] = {{"load_scan", load_scan_s},
+                    {"load_mesh", load_mesh_s},
+                    {"build_index", build_s},
+                    {"sign_setup", r.timings.sign_setup_s},
+                    {"query", r.timings.query_s},
+                    {"statistics", r.timings.statistics_s},
+                    {"write", write_s},
+                    {"total", seconds_since(start)}};
+  j["cpu_s"] = {{"load", cpu_loaded - cpu_start},
+                {"build_index", cpu_built - cpu_loaded},
+                {"distance", cpu_measured - cpu_built},
+                {"total", process_cpu_s() - cpu_start}};
+  j["threads"] = c.threads > 0 ? c.threads : tbb::info::default_concurrency();
+  nlohmann::ordered_json outputs = nlohmann::ordered_json::object();
+  if (!c.out_path.empty()) outputs["per_point"] = c.out_path;
+  if (!c.colored_path.empty()) {
+    outputs["colored"] = c.colored_path;
+    outputs["color_scale_mm"] = *colour_scale_mm;
+  }
+  j["outputs"] = outputs;
+  nlohmann::ordered_json diagnostics = nlohmann::ordered_json::array();
+  for (const Diagnostic& d : r.diagnostics) diagnostics.push_back({{"code", d.code}, {"message", d.message}});
+  for (const std::string& name : dropped) {
+    diagnostics.push_back({{"code", "distance.field_replaced"},
+                           {"message", "the scan's own '" + name + "' field was replaced in --out"}});
+  }
+  j["diagnostics"] = diagnostics;
+
+  if (c.json) {
+    std::cout << j.dump(2) << '\n';
+    return;
+  }
+  std::cout << c.scan_path << " (" << scan.n_points() << " points) to " << c.mesh_path << " (" << mesh.n_faces()
+            << " triangles, " << (r.mesh_closed ? "closed" : "open") << ")\n";
+  std::cout << "  distance    mean " << fixed(s.mean, 4) << "  RMS " << fixed(s.rms, 4) << "  SD " << fixed(s.sd, 4)
+            << "  median " << fixed(s.median, 4) << " mm\n";
+  std::cout << "              P90 " << fixed(s.p90, 4) << "  P95 " << fixed(s.p95, 4) << "  P99 " << fixed(s.p99, 4)
+            << "  max " << fixed(s.max, 4) << " mm  (" << s.count << " points)\n";
+  if (r.signed_computed) {
+    std::cout << "  signed      mean (bias) "
+              << (st.mean_signed_mm ? fixed(*st.mean_signed_mm, 4) + " mm" : std::string("n/a")) << ", sign undefined for "
+              << r.n_sign_undefined << " points\n";
+  }
+  std::cout << "  within     ";
+  for (std::size_t k = 0; k < st.tolerances_mm.size(); ++k) {
+    std::cout << ' ' << fixed(st.tolerances_mm[k], 3) << " mm: " << fixed(100 * st.share_within[k], 1) << "%";
+  }
+  std::cout << '\n';
+  if (st.max_distance_mm) {
+    std::cout << "  cut-off     " << fixed(*st.max_distance_mm, 4) << " mm: " << st.n_excluded << " points excluded ("
+              << fixed(100 * st.excluded_weight_fraction, 2) << "%)\n";
+  }
+  std::cout << "  time        load " << fixed(load_scan_s + load_mesh_s, 2) << " s, index " << fixed(build_s, 2)
+            << " s, query " << fixed(r.timings.query_s, 2) << " s, statistics " << fixed(r.timings.statistics_s, 2)
+            << " s, total " << fixed(seconds_since(start), 2) << " s\n";
+  for (const Diagnostic& d : r.diagnostics) {
+    if (d.code != "distance.cut_off") print_warning(d.message);
+  }
+  for (const std::string& name : dropped) print_warning("the scan's own '" + name + "' field was replaced in --out");
+}
+
+}  // namespace
+
+void add_distance(CLI::App& app) {
+  auto c = std::make_shared<DistanceCommand>();
+  CLI::App* command = app.add_subcommand(
+      "distance", "Point-to-surface error: exact distance from every scan point to the closest point of a mesh, "
+                  "with signed distances (positive outside) on closed meshes, and summary statistics");
+  command->add_option("scan", c->scan_path, "Point set (PLY, XYZ/ASC/PTS, PCD, or any mesh's vertices)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  command->add_option("mesh", c->mesh_path, "Triangle mesh (PLY, OBJ, STL, OFF)")->required()->check(CLI::ExistingFile);
+  add_input_options(*command, c->input);
+  command->add_flag("--signed", c->force_signed,
+                    "Signed distances even on an open mesh (NaN where the sign is undefined); closed meshes "
+                    "always get them");
+  command->add_option("--out", c->out_path,
+                      "Per-point PLY: the scan's points plus distance, signed_distance, face, bary0..2");
+  command->add_option("--colored", c->colored_path, "Coloured PLY of the scan (colour scale in its comments)");
+  command->add_flag("--json", c->json, "Print one JSON object (schema osteon.distance/1) instead of text");
+  command->add_option("--max-distance-mm", c->max_distance_mm,
+                      "Cut-off: points farther than this are left out of the statistics and counted [mm]");
+  command->add_option("--tolerance-mm", c->tolerances_mm, "Tolerances for 'share within' [mm], > 0")
+      ->capture_default_str();
+  command->add_option("--histogram-bins", c->histogram_bins, "Histogram bins on [0, --histogram-max-mm]")
+      ->capture_default_str();
+  command->add_option("--histogram-max-mm", c->histogram_max_mm,
+                      "Upper edge of the histogram [mm] (default: the largest included distance)");
+  command->add_option("--color-max-mm", c->color_max_mm,
+                      "Distance at the end of the colour scale [mm] (default: the P99 distance)");
+  command->add_option("--threads", c->threads, "Worker threads (0: all cores)")->capture_default_str();
+  command->callback([c] { run_distance(*c); });
+}
+
+}  // namespace osteon::cli
