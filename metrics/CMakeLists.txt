@@ -11,5 +11,9 @@ osteon_add_library(metrics
     src/self_intersections.cpp
     src/surface_index.cpp
     src/distance.cpp
+    src/surface_sampling.cpp
+    src/point_index.cpp
+    src/coverage.cpp
+    src/mesh_deviation.cpp
   PUBLIC_DEPS osteon::core
   PRIVATE_DEPS embree TBB::tbb nanoflann::nanoflann CGAL::CGAL)

@@ -64,6 +64,10 @@ osteon_add_test_executable(osteon_metrics_tests
     metrics/mass_properties_test.cpp
     metrics/curvature_test.cpp
     metrics/mesh_quality_test.cpp
+    metrics/sampling_test.cpp
+    metrics/point_index_test.cpp
+    metrics/coverage_test.cpp
+    metrics/mesh_deviation_test.cpp
     metrics/surface_index_test.cpp
     metrics/distance_test.cpp
   DEPS osteon::metrics osteon::sim TBB::tbb)

@@ -1,0 +1,81 @@
+#include "osteon/metrics/mesh_deviation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "osteon/core/error.h"
+
+namespace osteon::metrics {
+
+SurfaceDeviation surface_deviation(const TriMesh& source, const SurfaceIndex& target,
+                                   const MeshDeviationOptions& options) {
+  if (source.n_faces() == 0) throw InvalidInput("metrics::surface_deviation: the source mesh has no faces");
+  SurfaceDeviation out;
+  out.samples = sample_surface(source, options.sampling);
+  const SurfaceSamples& S = out.samples;
+  out.area_mm2 = S.area_mm2;
+
+  ClosestQueryOptions query;
+  query.barycentrics = false;
+  query.closest_points = false;
+  query.signed_distance = options.signed_distance;
+  ClosestPoints closest = target.closest(S.P, query);
+  out.distance_mm = std::move(closest.distance_mm);
+  out.closest_face = std::move(closest.face);
+  if (options.signed_distance) {
+    out.signed_distance_mm = std::move(closest.signed_distance_mm);
+    out.n_sign_undefined = closest.n_sign_undefined;
+  }
+  const Eigen::VectorXd& d = out.distance_mm;
+  for (Eigen::Index s = 0; s < d.size(); ++s) {
+    if (out.farthest_sample < 0 || d[s] > out.max_mm) {
+      out.max_mm = d[s];
+      out.farthest_sample = static_cast<std::int32_t>(s);
+    }
+  }
+  out.max_upper_bound_mm = out.max_mm + S.covering_radius_mm;
+  out.statistics = distance_statistics(d, options.signed_distance ? &out.signed_distance_mm : nullptr, &S.weight_mm2,
+                                       options.statistics);
+  out.vertex_distance_mm = vertex_values(S, d);
+  out.face_max_distance_mm = face_max(S, d);
+  out.face_mean_distance_mm = face_mean(S, d);
+  return out;
+}
+
+MeshDeviationResult mesh_deviation(const TriMesh& a, const TriMesh& b, const MeshDeviationOptions& options) {
+  if (a.n_faces() == 0) throw InvalidInput("metrics::mesh_deviation: mesh a has no faces");
+  if (b.n_faces() == 0) throw InvalidInput("metrics::mesh_deviation: mesh b has no faces");
+  MeshDeviationResult out;
+  {
+    const SurfaceIndex b_index(b);
+    out.a_to_b = surface_deviation(a, b_index, options);
+  }
+  {
+    const SurfaceIndex a_index(a);
+    out.b_to_a = surface_deviation(b, a_index, options);
+  }
+  out.hausdorff_mm = std::max(out.a_to_b.max_mm, out.b_to_a.max_mm);
+  out.hausdorff_upper_bound_mm = std::max(out.a_to_b.max_upper_bound_mm, out.b_to_a.max_upper_bound_mm);
+  const ValueSummary& ab = out.a_to_b.statistics.summary;
+  const ValueSummary& ba = out.b_to_a.statistics.summary;
+  const double W = ab.total_weight + ba.total_weight;
+  if (W > 0) {
+    out.mean_mm = (ab.total_weight * ab.mean + ba.total_weight * ba.mean) / W;
+    out.rms_mm = std::sqrt((ab.total_weight * ab.rms * ab.rms + ba.total_weight * ba.rms * ba.rms) / W);
+  }
+  const auto note_sign = [&](const SurfaceDeviation& side, const char* name, const char* target) {
+    if (side.n_sign_undefined == 0) return;
+    out.diagnostics.push_back({"deviation.sign_undefined",
+                               std::string(name) + ": the sign is undefined for " + std::to_string(side.n_sign_undefined) +
+                                   " of " + std::to_string(side.samples.size()) + " samples (mesh " + target +
+                                   " is open or defective near their closest points)"});
+  };
+  if (options.signed_distance) {
+    note_sign(out.a_to_b, "a to b", "b");
+    note_sign(out.b_to_a, "b to a", "a");
+  }
+  return out;
+}
+
+}  // namespace osteon::metrics
