@@ -13,6 +13,7 @@ include(cmake/Dependencies.cmake)
 add_subdirectory(core)
 add_subdirectory(sim)
 add_subdirectory(metrics)
+add_subdirectory(recon)
 add_subdirectory(app)
 
 if(OSTEON_BUILD_TESTS)

@@ -74,8 +74,8 @@ void run_scan_sim(ScanSimCommand& c) {
                         " vertices, no faces); scan-sim needs a mesh");
   }
   const TriMesh& mesh = data.mesh;
-  sim::LandmarkSet landmarks;
-  if (!c.landmarks_path.empty()) landmarks = sim::read_landmarks_csv(c.landmarks_path, read.scale_to_mm);
+  LandmarkSet landmarks;
+  if (!c.landmarks_path.empty()) landmarks = read_landmarks_csv(c.landmarks_path, read.scale_to_mm);
 
   const sim::ScanSimResult result = sim::simulate_scan(mesh, c.sim, landmarks);
   for (const Diagnostic& d : result.diagnostics) print_warning(d.message);

@@ -5,6 +5,7 @@ osteon_add_library(core
     src/error.cpp
     src/hash.cpp
     src/io.cpp
+    src/landmarks.cpp
     src/mesh.cpp
     src/obj_io.cpp
     src/off_io.cpp

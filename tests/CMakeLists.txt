@@ -54,6 +54,13 @@ osteon_add_test_executable(osteon_cli_tests
   DEPS osteon::core nlohmann_json::nlohmann_json)
 add_dependencies(osteon_cli_tests osteon)
 
+# The reconstruction pipeline, on virtual scanner passes of the bundled bones.
+osteon_add_test_executable(osteon_recon_tests
+  SOURCES
+    recon/align_test.cpp
+    recon/clean_test.cpp
+  DEPS osteon::recon osteon::sim osteon::core)
+
 # Public headers stay light (STYLE.md B12).
 add_test(NAME header_hygiene
   COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/header_hygiene.cmake)

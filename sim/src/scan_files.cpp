@@ -1,10 +1,8 @@
 #include "osteon/sim/scan_files.h"
 
-#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
-#include <set>
 #include <string>
 #include <system_error>
 
@@ -17,56 +15,6 @@ namespace {
 
 using Json = nlohmann::ordered_json;
 constexpr double kDegPerRad = 180.0 / 3.14159265358979323846264338327950288;
-
-std::string_view trim(std::string_view text) {
-  const std::size_t first = text.find_first_not_of(" \t\r");
-  if (first == std::string_view::npos) return {};
-  const std::size_t last = text.find_last_not_of(" \t\r");
-  return text.substr(first, last - first + 1);
-}
-
-// Splits one CSV line (RFC 4180 quoting for fields written "like ""this"""). Returns false on
-// an unterminated quote.
-bool split_csv(std::string_view line, std::vector<std::string>& fields) {
-  fields.clear();
-  std::string field;
-  bool quoted = false, was_quoted = false;
-  for (std::size_t i = 0; i < line.size(); ++i) {
-    const char c = line[i];
-    if (quoted) {
-      if (c == '"') {
-        if (i + 1 < line.size() && line[i + 1] == '"') {
-          field += '"';
-          ++i;
-        } else {
-          quoted = false;
-        }
-      } else {
-        field += c;
-      }
-    } else if (c == '"' && trim(field).empty()) {
-      field.clear();
-      quoted = was_quoted = true;
-    } else if (c == ',') {
-      fields.push_back(was_quoted ? field : std::string(trim(field)));
-      field.clear();
-      was_quoted = false;
-    } else if (!(was_quoted && (c == ' ' || c == '\t' || c == '\r'))) {
-      field += c;
-    }
-  }
-  if (quoted) return false;
-  fields.push_back(was_quoted ? field : std::string(trim(field)));
-  return true;
-}
-
-bool parse_number(const std::string& text, double& value) {
-  const char* begin = text.data();
-  const char* end = begin + text.size();
-  if (begin != end && *begin == '+') ++begin;  // from_chars rejects a leading '+'
-  const auto [ptr, ec] = std::from_chars(begin, end, value);
-  return ec == std::errc() && ptr == end;
-}
 
 Json vec_json(const Eigen::Vector3d& v) {
   return Json::array({v.x(), v.y(), v.z()});
@@ -97,67 +45,6 @@ bool same_file(const std::filesystem::path& a, const std::filesystem::path& b) {
 
 }  // namespace
 
-LandmarkSet parse_landmarks_csv(std::string_view text, const std::string& name, double scale_to_mm) {
-  if (!(std::isfinite(scale_to_mm) && scale_to_mm > 0)) {
-    throw InvalidInput("sim::parse_landmarks_csv: scale_to_mm must be a finite number > 0 (reading '" + name +
-                       "')");
-  }
-  LandmarkSet out;
-  std::vector<Eigen::Vector3d> points;
-  std::set<std::string> seen;
-  std::vector<std::string> fields;
-  bool header_seen = false;
-  std::int64_t line_number = 0;
-  std::size_t pos = 0;
-  while (pos <= text.size()) {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    const std::string_view line = trim(text.substr(pos, end - pos));
-    ++line_number;
-    pos = end + 1;
-    if (line.empty() || line.front() == '#') continue;
-    if (!split_csv(line, fields)) throw FileError::at_line(name, line_number, "unterminated quoted field");
-    if (!header_seen) {
-      // The header names the columns; only its column count is checked (name,x,y,z or similar).
-      if (fields.size() != 4) {
-        throw FileError::at_line(
-            name, line_number,
-            "header must have 4 columns (name,x,y,z), found " + std::to_string(fields.size()));
-      }
-      header_seen = true;
-      continue;
-    }
-    if (fields.size() != 4) {
-      throw FileError::at_line(name, line_number,
-                               "expected 4 fields (name,x,y,z), found " + std::to_string(fields.size()));
-    }
-    if (fields[0].empty()) throw FileError::at_line(name, line_number, "empty landmark name");
-    if (!seen.insert(fields[0]).second) {
-      throw FileError::at_line(name, line_number, "landmark '" + fields[0] + "' appears twice");
-    }
-    Eigen::Vector3d p;
-    for (int k = 0; k < 3; ++k) {
-      const std::string& field = fields[static_cast<std::size_t>(k + 1)];
-      if (!parse_number(field, p[k]) || !std::isfinite(p[k])) {
-        throw FileError::at_line(name, line_number,
-                                 std::string("coordinate ") + "xyz"[k] + " of '" + fields[0] +
-                                     "' is not a finite number: '" + field + "'");
-      }
-    }
-    out.names.push_back(fields[0]);
-    points.push_back(p * scale_to_mm);
-  }
-  if (points.empty())
-    throw FileError(name, "", "holds no landmark (expected a header line, then name,x,y,z lines)");
-  out.P.resize(static_cast<Eigen::Index>(points.size()), 3);
-  for (std::size_t i = 0; i < points.size(); ++i)
-    out.P.row(static_cast<Eigen::Index>(i)) = points[i].transpose();
-  return out;
-}
-
-LandmarkSet read_landmarks_csv(const std::string& path, double scale_to_mm) {
-  return parse_landmarks_csv(read_file(path), path, scale_to_mm);
-}
 
 PointCloud truth_point_cloud(const ScanPass& pass) {
   PointCloud cloud;

@@ -1,24 +1,16 @@
-// osteon::sim: the files of a simulated scan (pass PLYs, truth PLYs, truth.json) and the
-// landmark CSV the scanner can carry into every pass frame. docs/sim.md gives the schema.
+// osteon::sim: the files of a simulated scan (pass PLYs, truth PLYs, truth.json). docs/sim.md
+// gives the schema. The landmark CSV reader is in osteon/core/landmarks.h.
 #pragma once
 
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "osteon/core/landmarks.h"
 #include "osteon/core/mesh.h"
 #include "osteon/sim/virtual_scanner.h"
 
 namespace osteon::sim {
-
-/// Landmarks from CSV text: a header line (e.g. "name,x,y,z"), then one `name,x,y,z` line per
-/// landmark; blank lines and lines starting with '#' are skipped, fields may be surrounded by
-/// blanks, a name may be double-quoted ("a,b" with "" for a quote). Coordinates are multiplied
-/// by scale_to_mm (the mesh's unit). Throws FileError naming `name` and the line for a missing
-/// or extra column, a bad or non-finite number, an empty or repeated name, or no landmark.
-LandmarkSet parse_landmarks_csv(std::string_view text, const std::string& name, double scale_to_mm = 1.0);
-/// The same from a file; throws FileError if it cannot be read.
-LandmarkSet read_landmarks_csv(const std::string& path, double scale_to_mm = 1.0);
 
 /// The truth of one pass as a point set (the pass frame): P = the noise-free hits (the normals
 /// are those of the scan file, same order), and scalar fields label, surface, view, source_face, beam_offset_mm and

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "osteon/core/diagnostic.h"
+#include "osteon/core/landmarks.h"
 #include "osteon/core/mesh.h"
 
 namespace osteon::sim {
@@ -34,12 +35,6 @@ enum class ScanLabel : std::uint8_t { Bone = 0, Slab = 1, Plasticine = 2, Outlie
 inline constexpr int kScanLabelCount = 4;
 /// "bone", "slab", "plasticine", "outlier".
 std::string_view to_string(ScanLabel label);
-
-/// Named points in the input mesh's frame (e.g. anatomical landmarks) [mm].
-struct LandmarkSet {
-  std::vector<std::string> names;  ///< unique, in file order
-  Points3 P;                       ///< #L×3 positions [mm], row i is names[i]
-};
 
 /// Every parameter of the simulation. Angles in radians (the CLI takes degrees).
 /// check_options() documents and enforces each range.

@@ -1,0 +1,31 @@
+// osteon: named 3D points (anatomical landmarks) and their CSV file form.
+//
+// Moved here from osteon_sim so that recon (landmark alignment), sim (landmarks carried into
+// every pass frame) and morpho share one type and one reader.
+#pragma once
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "osteon/core/mesh.h"
+
+namespace osteon {
+
+/// Named points in one frame (e.g. anatomical landmarks on a mesh or in a scan pass) [mm].
+struct LandmarkSet {
+  std::vector<std::string> names;  ///< unique, in file order
+  Points3 P;                       ///< #L×3 positions [mm], row i is names[i]
+};
+
+/// Landmarks from CSV text: a header line (e.g. "name,x,y,z"), then one `name,x,y,z` line per
+/// landmark; blank lines and lines starting with '#' are skipped, fields may be surrounded by
+/// blanks, a name may be double-quoted ("a,b" with "" for a quote). Coordinates are multiplied
+/// by scale_to_mm (the file's unit). Throws FileError naming `name` and the line for a missing
+/// or extra column, a bad or non-finite number, an empty or repeated name, or no landmark;
+/// InvalidInput for a scale_to_mm that is not finite and > 0.
+LandmarkSet parse_landmarks_csv(std::string_view text, const std::string& name, double scale_to_mm = 1.0);
+/// The same from a file; throws FileError if it cannot be read.
+LandmarkSet read_landmarks_csv(const std::string& path, double scale_to_mm = 1.0);
+
+}  // namespace osteon
