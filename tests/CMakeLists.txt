@@ -50,8 +50,9 @@ osteon_add_test_executable(osteon_cli_tests
   SOURCES
     app/cli_test.cpp
     app/cli_distance_test.cpp
+    app/cli_deviation_test.cpp
     app/cli_measure_test.cpp
-  DEPS osteon::core nlohmann_json::nlohmann_json)
+  DEPS osteon::core osteon::sim nlohmann_json::nlohmann_json)
 add_dependencies(osteon_cli_tests osteon)
 
 # The reconstruction pipeline, on virtual scanner passes of the bundled bones.

@@ -1,8 +1,8 @@
 #include "osteon/core/atomic_file.h"
 
 #include "detail/file_bytes.h"
-#include "detail/prefault.h"
 #include "osteon/core/error.h"
+#include "osteon/core/memory.h"
 
 #include <atomic>
 #include <cerrno>
@@ -85,7 +85,7 @@ FileBytes FileBytes::load(const std::string& path) {
   FileBytes out;
   const auto size = static_cast<std::size_t>(info.st_size);
   out.data_.reset(new char[size > 0 ? size : 1]);  // deliberately uninitialised
-  detail::prepare_for_writing(out.data_.get(), size);
+  prepare_for_writing(out.data_.get(), size);
   std::size_t done = 0;
   while (done < size) {
     const ssize_t n = ::read(fd, out.data_.get() + done, size - done);

@@ -181,7 +181,7 @@ FileFormat output_format(const std::string& path, const WriteOptions& options) {
 
 std::string serialise(const detail::MeshView& mesh, FileFormat format, const WriteOptions& options) {
   switch (format) {
-    case FileFormat::Ply: return detail::write_ply(mesh, options.encoding, options.comments);
+    case FileFormat::Ply: return detail::write_ply(mesh, options.encoding, options.comments, options.float32_when_exact);
     case FileFormat::Obj: return detail::write_obj(mesh, options.comments);
     case FileFormat::Stl: return detail::write_stl(mesh, options.encoding, options.comments);
     case FileFormat::Off: return detail::write_off(mesh, options.comments);

@@ -23,9 +23,9 @@
 // (Open3D's reader) do, so a record wrapped over several lines still reads; error messages give
 // the line of the offending token.
 #include "detail/formats.h"
-#include "detail/prefault.h"
 #include "detail/text_cursor.h"
 #include "osteon/core/error.h"
+#include "osteon/core/memory.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -629,7 +629,7 @@ class PlyBodyReader {
     targets_.colours = has_colours ? mesh.C.data() : nullptr;
     targets_.scalars.clear();
     for (ScalarField& field : mesh.scalars) targets_.scalars.push_back(field.values.data());
-    // Whole buffers at once: huge pages need 2 MiB-aligned ranges (see prefault.h).
+    // Whole buffers at once: huge pages need 2 MiB-aligned ranges (see osteon/core/memory.h).
     const auto rows = static_cast<std::size_t>(n);
     prepare_for_writing(mesh.V.data(), rows * 3 * sizeof(double));
     if (has_normals) prepare_for_writing(mesh.N.data(), rows * 3 * sizeof(double));

@@ -10,17 +10,21 @@
 // from their files), and float would round every coordinate to ~7 digits (0.06 µm at 500 mm,
 // and normals to ~1e-7). The cost is 2x the size of a float file, which tools like MeshLab,
 // CloudCompare and Open3D all read. Ascii numbers are the shortest strings that round-trip.
+// On request (WriteOptions::float32_when_exact), positions and normals that are all exactly
+// float32 values (a float scan read back unscaled) are written as float32: same values, the
+// input's type, half the bytes.
 // Comments are written as `comment TEXT` lines, except those starting with "obj_info ", which
 // the reader reports verbatim for obj_info lines and which are written back as obj_info lines;
 // line breaks inside a comment are replaced by spaces (they would end the header line).
 #include "detail/formats.h"
-#include "detail/prefault.h"
 #include "osteon/core/error.h"
+#include "osteon/core/memory.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -56,7 +60,25 @@ void check_property_names(const ScalarFields& fields, const char* per,
   }
 }
 
-std::string header_text(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments) {
+// Whether every value of #N×3 rows is exactly representable as float32 (NaN counts as exact).
+bool all_float32(const Eigen::Ref<const Points3>& values) {
+  const double* v = values.data();
+  const auto n = static_cast<std::size_t>(values.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    const double x = v[i];
+    if (static_cast<double>(static_cast<float>(x)) != x && !std::isnan(x)) return false;
+  }
+  return true;
+}
+
+// Types of the position and normal properties.
+struct VertexTypes {
+  bool float_positions = false;
+  bool float_normals = false;
+};
+
+std::string header_text(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments,
+                        const VertexTypes& types) {
   std::string h = "ply\nformat ";
   h += to_string(encoding);
   h += " 1.0\n";
@@ -68,8 +90,12 @@ std::string header_text(const MeshView& mesh, Encoding encoding, const std::vect
     h += '\n';
   }
   h += "element vertex " + std::to_string(mesh.n_vertices()) + "\n";
-  h += "property double x\nproperty double y\nproperty double z\n";
-  if (mesh.has_normals()) h += "property double nx\nproperty double ny\nproperty double nz\n";
+  const char* position_type = types.float_positions ? "float" : "double";
+  const char* normal_type = types.float_normals ? "float" : "double";
+  for (const char* axis : {"x", "y", "z"}) h += std::string("property ") + position_type + " " + axis + "\n";
+  if (mesh.has_normals()) {
+    for (const char* axis : {"nx", "ny", "nz"}) h += std::string("property ") + normal_type + " " + axis + "\n";
+  }
   if (mesh.has_colors()) h += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
   for (const ScalarField& field : mesh.scalars) h += "property double " + field.name + "\n";
   if (mesh.n_faces() > 0) {
@@ -99,12 +125,15 @@ inline char* put(char* out, T value, bool swap) {
   return out + sizeof(T);
 }
 
-void write_binary_body(const MeshView& mesh, bool swap, std::string& out, std::size_t header_size) {
+void write_binary_body(const MeshView& mesh, bool swap, std::string& out, std::size_t header_size,
+                       const VertexTypes& types) {
   const auto n_v = static_cast<std::size_t>(mesh.n_vertices());
   const auto n_f = static_cast<std::size_t>(mesh.n_faces());
   const bool normals = mesh.has_normals();
   const bool colours = mesh.has_colors();
-  const std::size_t vertex_size = 24 + (normals ? 24 : 0) + (colours ? 3 : 0) + 8 * mesh.scalars.size();
+  const std::size_t position_size = types.float_positions ? 12 : 24;
+  const std::size_t normal_size = normals ? (types.float_normals ? 12 : 24) : 0;
+  const std::size_t vertex_size = position_size + normal_size + (colours ? 3 : 0) + 8 * mesh.scalars.size();
   const std::size_t face_size = 1 + 12 + 8 * mesh.face_scalars.size();
   const std::size_t total = header_size + n_v * vertex_size + n_f * face_size;
   out.reserve(total);
@@ -117,10 +146,12 @@ void write_binary_body(const MeshView& mesh, bool swap, std::string& out, std::s
     for (std::size_t i = begin; i < end; ++i) {
       char* p = vertex_base + i * vertex_size;
       const double* v = mesh.V.data() + 3 * i;  // row-major: one row is contiguous
-      for (int k = 0; k < 3; ++k) p = put(p, v[k], swap);
+      for (int k = 0; k < 3; ++k) p = types.float_positions ? put(p, static_cast<float>(v[k]), swap) : put(p, v[k], swap);
       if (normals) {
         const double* nrm = mesh.N.data() + 3 * i;
-        for (int k = 0; k < 3; ++k) p = put(p, nrm[k], swap);
+        for (int k = 0; k < 3; ++k) {
+          p = types.float_normals ? put(p, static_cast<float>(nrm[k]), swap) : put(p, nrm[k], swap);
+        }
       }
       if (colours) {
         const std::uint8_t* c = mesh.C.data() + 3 * i;
@@ -190,17 +221,23 @@ void write_ascii_body(const MeshView& mesh, std::string& out) {
 
 }  // namespace
 
-std::string write_ply(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments) {
+std::string write_ply(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments,
+                      bool float32_when_exact) {
   check_property_names(mesh.scalars, "vertex",
                        {"x", "y", "z", "nx", "ny", "nz", "normal_x", "normal_y", "normal_z", "red", "green", "blue"});
   check_property_names(mesh.face_scalars, "face", {"vertex_indices", "vertex_index"});
-  std::string out = header_text(mesh, encoding, comments);
+  VertexTypes types;
+  if (float32_when_exact) {
+    types.float_positions = all_float32(mesh.V);
+    types.float_normals = mesh.has_normals() && all_float32(mesh.N);
+  }
+  std::string out = header_text(mesh, encoding, comments, types);
   if (encoding == Encoding::Ascii) {
     write_ascii_body(mesh, out);
   } else {
     const bool swap = (encoding == Encoding::BinaryBigEndian) == kHostIsLittleEndian;
     const std::size_t header_size = out.size();
-    write_binary_body(mesh, swap, out, header_size);
+    write_binary_body(mesh, swap, out, header_size, types);
   }
   return out;
 }

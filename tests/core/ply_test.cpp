@@ -202,6 +202,46 @@ TEST(PlyWriter, PointCloudHasNoFaceElementAndCommentsRoundTrip) {
   EXPECT_EQ(data.mesh.F.rows(), 0);
 }
 
+TEST(PlyWriter, Float32WhenExactKeepsFloatScansFloatAndEverythingElseDouble) {
+  PointCloud floats;
+  floats.P.resize(3, 3);
+  floats.P << 0.1f, 482.125f, -1e-3f, 1, 2, 3, 1e30f, -0.0, 7.5f;
+  floats.N.resize(3, 3);
+  floats.N << 0.6f, 0.8f, 0, 0, 0, 1, 1, 0, 0;
+  floats.scalars.push_back({"distance", Eigen::VectorXd::Constant(3, 0.1)});  // scalars stay double
+  test::TempDir dir;
+  for (Encoding encoding : {Encoding::Ascii, Encoding::BinaryLittleEndian, Encoding::BinaryBigEndian}) {
+    SCOPED_TRACE(std::string(to_string(encoding)));
+    WriteOptions options;
+    options.encoding = encoding;
+    options.float32_when_exact = true;
+    write_point_cloud(dir.file("floats.ply"), floats, options);
+    const GeometryData data = read_geometry(dir.file("floats.ply"));
+    ASSERT_EQ(data.info.elements.size(), 1u);
+    const std::vector<PropertyInfo>& properties = data.info.elements[0].properties;
+    ASSERT_EQ(properties.size(), 7u);
+    for (int k = 0; k < 6; ++k) EXPECT_EQ(properties[static_cast<std::size_t>(k)].type, "float") << k;
+    EXPECT_EQ(properties[6].type, "double");
+    EXPECT_EQ(data.mesh.V, floats.P);  // bit for bit
+    EXPECT_EQ(data.mesh.N, floats.N);
+    ASSERT_EQ(data.mesh.scalars.size(), 1u);
+    EXPECT_EQ(data.mesh.scalars[0].values, floats.scalars[0].values);
+  }
+  // One value that is not a float32 keeps all positions double (normals are decided alone).
+  PointCloud mixed = floats;
+  mixed.P(1, 1) = 0.1;
+  WriteOptions options;
+  options.float32_when_exact = true;
+  write_point_cloud(dir.file("mixed.ply"), mixed, options);
+  const GeometryData data = read_geometry(dir.file("mixed.ply"));
+  EXPECT_EQ(data.info.elements[0].properties[0].type, "double");
+  EXPECT_EQ(data.info.elements[0].properties[3].type, "float");
+  EXPECT_EQ(data.mesh.V, mixed.P);
+  // Without the option, doubles as always.
+  write_point_cloud(dir.file("default.ply"), floats);
+  EXPECT_EQ(read_geometry(dir.file("default.ply")).info.elements[0].properties[0].type, "double");
+}
+
 TEST(PlyWriter, RefusesWhatCannotBeReadBack) {
   TriMesh mesh;
   mesh.V.resize(1, 3);

@@ -44,7 +44,9 @@ GeometryData read_xyz(std::string_view bytes, const std::string& path);
 /// PCL's reader needs a file on disk.
 GeometryData read_pcd_file(const std::string& path);
 
-std::string write_ply(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments);
+/// float32_when_exact: see WriteOptions::float32_when_exact.
+std::string write_ply(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments,
+                      bool float32_when_exact = false);
 std::string write_obj(const MeshView& mesh, const std::vector<std::string>& comments);
 std::string write_stl(const MeshView& mesh, Encoding encoding, const std::vector<std::string>& comments);
 std::string write_off(const MeshView& mesh, const std::vector<std::string>& comments);

@@ -92,6 +92,10 @@ struct WriteOptions {
   std::optional<FileFormat> format;             ///< default: from the extension, else PLY
   Encoding encoding = Encoding::BinaryLittleEndian;  ///< PLY and STL; others are text formats
   std::vector<std::string> comments;            ///< written as header comments where the format has them
+  /// PLY: write positions (and normals) as float32 when every one of their values is exactly a
+  /// float32, as in a scan read from a float file without scaling; otherwise (and by default)
+  /// double. Either way the values read back are bit-identical to those written.
+  bool float32_when_exact = false;
 };
 
 /// Writes atomically (temporary file in the same folder, then rename): a reader never sees a

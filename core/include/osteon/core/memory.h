@@ -1,4 +1,4 @@
-// osteon (private): preparing a large fresh output buffer before it is filled.
+// osteon: preparing a large fresh buffer before it is filled.
 //
 // Why: the first write to each 4 KiB page of fresh memory costs a page fault, and on the
 // virtual machines this project runs on (Firecracker; THP in "madvise" mode) that is very
@@ -12,12 +12,13 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 #if defined(__linux__)
 #include <sys/mman.h>
 #endif
 
-namespace osteon::detail {
+namespace osteon {
 
 /// Asks for huge pages and pre-faults the whole pages inside [data, data + bytes), which the
 /// caller owns and is about to write. Buffers under 4 MiB are left alone: huge pages are 2 MiB,
@@ -44,4 +45,12 @@ inline void prepare_for_writing(void* data, std::size_t bytes) {
 #endif
 }
 
-}  // namespace osteon::detail
+/// Grows an empty vector to n value-initialised elements, preparing its pages first.
+template <class T>
+void resize_prepared(std::vector<T>& v, std::size_t n) {
+  v.reserve(n);
+  prepare_for_writing(v.data(), n * sizeof(T));
+  v.resize(n);
+}
+
+}  // namespace osteon
