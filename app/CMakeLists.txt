@@ -7,6 +7,7 @@ add_executable(osteon
   cli_common.cpp
   json_fields.cpp
   cmd_convert.cpp
+  cmd_deviation.cpp
   cmd_distance.cpp
   cmd_info.cpp
   cmd_measure.cpp

@@ -15,6 +15,7 @@ class App;
 namespace osteon::cli {
 
 void add_convert(CLI::App& app);
+void add_deviation(CLI::App& app);
 void add_distance(CLI::App& app);
 void add_info(CLI::App& app);
 void add_measure(CLI::App& app);
@@ -31,5 +32,9 @@ ReadOptions to_read_options(const InputOptions& options);
 
 /// Prints a diagnostic as "osteon: warning: ..." on stderr (the CLI is the only place that prints).
 void print_warning(const std::string& message);
+
+/// CPU time of the whole process, all threads [s]: on a shared machine wall time says how long a
+/// user waited, CPU time how much work was done.
+double process_cpu_s();
 
 }  // namespace osteon::cli

@@ -6,6 +6,8 @@
 
 #include <iostream>
 
+#include <sys/resource.h>
+
 namespace osteon::cli {
 
 void add_input_options(CLI::App& command, InputOptions& options) {
@@ -32,5 +34,12 @@ ReadOptions to_read_options(const InputOptions& options) {
 }
 
 void print_warning(const std::string& message) { std::cerr << "osteon: warning: " << message << '\n'; }
+
+double process_cpu_s() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  auto seconds = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
+  return seconds(usage.ru_utime) + seconds(usage.ru_stime);
+}
 
 }  // namespace osteon::cli

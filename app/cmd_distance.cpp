@@ -1,9 +1,14 @@
-// osteon distance SCAN MESH: point-to-surface error from every scan point to a mesh.
+// osteon distance SCAN MESH: point-to-surface error from every scan point to a mesh, and with
+// --coverage-radius-mm the reverse direction (mesh surface to scan: coverage and the symmetric
+// Hausdorff distance), docs/metrics.md "On the command line".
 #include "cli.h"
+#include "json_fields.h"
 
 #include "osteon/core/error.h"
 #include "osteon/core/io.h"
+#include "osteon/metrics/coverage.h"
 #include "osteon/metrics/distance.h"
+#include "osteon/metrics/point_index.h"
 #include "osteon/metrics/surface_index.h"
 
 #include <CLI/CLI.hpp>
@@ -22,8 +27,6 @@
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <sys/resource.h>
 
 namespace osteon::cli {
 namespace {
@@ -44,18 +47,12 @@ struct DistanceCommand {
   std::optional<double> histogram_max_mm;
   std::optional<double> color_max_mm;
   int threads = 0;  // 0: all cores
+  // The reverse direction runs only when at least one radius is given (no cost otherwise).
+  std::vector<double> coverage_radii_mm;
+  std::optional<double> surface_spacing_mm;  // unset: default_surface_spacing_mm()
 };
 
 double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
-
-// CPU time of the whole process (all threads) [s]: on a shared machine, wall time says how long
-// a user waited, CPU time how much work was done.
-double process_cpu_s() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  auto seconds = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
-  return seconds(usage.ru_utime) + seconds(usage.ru_stime);
-}
 
 std::string fixed(double value, int decimals) {
   char text[64];
@@ -128,6 +125,115 @@ PointCloud scan_with_fields(const PointCloud& scan, const metrics::PointToSurfac
   return out;
 }
 
+// Default spacing of the mesh samples for the reverse direction [mm]: the library's 0.25 mm
+// (Hausdorff bracket <= 0.144 mm wide; ~1.1 million samples on the VHF tibia), refined to half
+// the smallest coverage radius. The radius is the user's statement of the scan's spacing (it
+// must exceed it, coverage.h), and the covered fraction is exact except on sub-triangles that
+// straddle the edge of the covered region: at h <= r/2 that band is at most half a radius wide.
+double default_surface_spacing_mm(const std::vector<double>& radii_mm) {
+  return std::min(0.25, 0.5 * *std::min_element(radii_mm.begin(), radii_mm.end()));
+}
+
+// The mesh surface against the scan, computed only with --coverage-radius-mm.
+struct ReverseDirection {
+  metrics::SurfaceToScanResult surface_to_scan;
+  metrics::ScanSurfaceHausdorff hausdorff;
+  double spacing_mm = 0;
+  bool spacing_default = true;
+  double index_s = 0, query_s = 0;  // wall time: scan k-d tree; sampling, queries, statistics
+  double cpu_s = 0;
+};
+
+ReverseDirection reverse_direction(const DistanceCommand& c, const PointCloud& scan, const TriMesh& mesh,
+                                   const metrics::PointToSurfaceResult& forward) {
+  ReverseDirection out;
+  const double cpu_start = process_cpu_s();
+  out.spacing_default = !c.surface_spacing_mm.has_value();
+  out.spacing_mm = c.surface_spacing_mm ? *c.surface_spacing_mm : default_surface_spacing_mm(c.coverage_radii_mm);
+  auto phase = Clock::now();
+  const metrics::PointIndex scan_index(scan.P);
+  out.index_s = seconds_since(phase);
+  phase = Clock::now();
+  metrics::SurfaceToScanOptions options;
+  options.sampling.sample_spacing_mm = out.spacing_mm;
+  options.coverage_radii_mm = c.coverage_radii_mm;
+  // No cut-off here: far-away mesh surface is what this direction is meant to show.
+  options.statistics.histogram_bins = 1;
+  try {
+    out.surface_to_scan = metrics::surface_to_scan(mesh, scan_index, options);
+  } catch (const InvalidInput& e) {
+    // The one option left to fail here is the spacing (too many samples); name the flag and file.
+    throw InvalidInput(std::string(out.spacing_default ? "default surface spacing (--surface-spacing-mm) "
+                                                       : "--surface-spacing-mm ") +
+                       fixed(out.spacing_mm, 6) + " mm on mesh '" + c.mesh_path + "': " + e.what());
+  }
+  // Every point's distance, before any cut-off: the Hausdorff distance is a maximum over all.
+  out.hausdorff = metrics::scan_surface_hausdorff(forward.distance_mm, out.surface_to_scan);
+  out.query_s = seconds_since(phase);
+  out.cpu_s = process_cpu_s() - cpu_start;
+  return out;
+}
+
+// The symmetric Hausdorff distance counting only the scan points the cut-off keeps: a scan with
+// its support (slab, clamps) in view has a Hausdorff distance of the support's size otherwise.
+struct CutOffHausdorff {
+  double scan_to_mesh_mm, symmetric_mm, upper_bound_mm;
+};
+std::optional<CutOffHausdorff> cut_off_hausdorff(const ReverseDirection& rev, const metrics::DistanceStatistics& st) {
+  if (!st.max_distance_mm || st.summary.count == 0) return std::nullopt;
+  const metrics::ScanSurfaceHausdorff& h = rev.hausdorff;
+  return CutOffHausdorff{st.summary.max, std::max(st.summary.max, h.surface_to_scan_mm),
+                         std::max(st.summary.max, h.surface_to_scan_upper_bound_mm)};
+}
+
+nlohmann::ordered_json reverse_json(const ReverseDirection& rev, const metrics::DistanceStatistics& forward) {
+  const metrics::SurfaceToScanResult& r = rev.surface_to_scan;
+  const metrics::ValueSummary& s = r.statistics.summary;
+  nlohmann::ordered_json j;
+  j["direction"] = "mesh surface samples to their nearest scan point";
+  j["spacing_mm"] = rev.spacing_mm;
+  j["spacing_source"] = rev.spacing_default ? "default: min(0.25 mm, smallest radius / 2)" : "--surface-spacing-mm";
+  j["samples"] = r.samples.size();
+  j["max_subedge_mm"] = r.samples.max_subedge_mm;
+  j["covering_radius_mm"] = r.samples.covering_radius_mm;
+  j["area_mm2"] = r.area_mm2;
+  nlohmann::ordered_json d;
+  d["mean_mm"] = s.mean;
+  d["rms_mm"] = s.rms;
+  d["sd_mm"] = s.sd;
+  d["min_mm"] = s.min;
+  d["median_mm"] = s.median;
+  d["p90_mm"] = s.p90;
+  d["p95_mm"] = s.p95;
+  d["p99_mm"] = s.p99;
+  d["max_mm"] = r.max_mm;
+  d["max_upper_bound_mm"] = r.max_upper_bound_mm;
+  d["farthest_sample_mm"] =
+      r.farthest_sample >= 0 ? vector_json(r.samples.P.row(r.farthest_sample).transpose()) : nullptr;
+  j["surface_to_scan"] = d;
+  nlohmann::ordered_json coverage = nlohmann::ordered_json::array();
+  for (const metrics::Coverage& cov : r.coverage) {
+    coverage.push_back({{"radius_mm", cov.radius_mm},
+                        {"share", number(cov.covered_fraction)},
+                        {"covered_area_mm2", cov.covered_area_mm2},
+                        {"unsupported_area_mm2", cov.unsupported_area_mm2}});
+  }
+  j["coverage"] = coverage;
+  const metrics::ScanSurfaceHausdorff& h = rev.hausdorff;
+  j["hausdorff"] = {{"scan_to_mesh_mm", h.scan_to_surface_mm},
+                    {"farthest_scan_point", h.farthest_scan_point},
+                    {"mesh_to_scan_mm", h.surface_to_scan_mm},
+                    {"mesh_to_scan_upper_bound_mm", h.surface_to_scan_upper_bound_mm},
+                    {"symmetric_mm", h.hausdorff_mm},
+                    {"upper_bound_mm", h.hausdorff_upper_bound_mm}};
+  const std::optional<CutOffHausdorff> cut = cut_off_hausdorff(rev, forward);
+  j["hausdorff"]["with_cut_off"] = cut ? nlohmann::ordered_json{{"scan_to_mesh_mm", cut->scan_to_mesh_mm},
+                                                                {"symmetric_mm", cut->symmetric_mm},
+                                                                {"upper_bound_mm", cut->upper_bound_mm}}
+                                       : nlohmann::ordered_json(nullptr);
+  return j;
+}
+
 void run_distance(const DistanceCommand& c) {
   const auto start = Clock::now();
   std::optional<tbb::global_control> thread_limit;
@@ -144,6 +250,14 @@ void run_distance(const DistanceCommand& c) {
   }
   if (c.color_max_mm && !(*c.color_max_mm > 0)) {
     throw InvalidInput("--color-max-mm must be > 0, got " + std::to_string(*c.color_max_mm));
+  }
+  for (const double r : c.coverage_radii_mm) {
+    if (!(r > 0) || !std::isfinite(r)) {
+      throw InvalidInput("--coverage-radius-mm: every radius must be finite and > 0 mm, got " + std::to_string(r));
+    }
+  }
+  if (c.surface_spacing_mm && (!(*c.surface_spacing_mm > 0) || !std::isfinite(*c.surface_spacing_mm))) {
+    throw InvalidInput("--surface-spacing-mm must be finite and > 0 mm, got " + std::to_string(*c.surface_spacing_mm));
   }
   check_output_spares_inputs(c.out_path, "--out", c);
   check_output_spares_inputs(c.colored_path, "--colored", c);
@@ -175,16 +289,19 @@ void run_distance(const DistanceCommand& c) {
   const double cpu_measured = process_cpu_s();
   const metrics::DistanceStatistics& st = r.statistics;
   const metrics::ValueSummary& s = st.summary;
+  std::optional<ReverseDirection> reverse;
+  if (!c.coverage_radii_mm.empty()) reverse = reverse_direction(c, scan, mesh, r);
 
   phase = Clock::now();
   std::vector<std::string> dropped;
   if (!c.out_path.empty()) {
     WriteOptions write;
+    write.float32_when_exact = true;  // x, y, z keep the input's float type when they are exactly floats
     write.comments = {"osteon distance: per-point distance from '" + c.scan_path + "' to '" + c.mesh_path + "'",
                       "distance: unsigned distance to the closest point of the mesh [mm]",
                       "face: index of the closest triangle (lowest index on ties); bary0..2: barycentric "
                       "weights of its corners",
-                      "x, y, z as read (in mm)"};
+                      "x, y, z (and normals) as read, in mm: float32 when every input value is a float32"};
     if (r.signed_computed) {
       write.comments.push_back("signed_distance [mm]: positive outside, negative inside, nan where undefined");
     }
@@ -199,6 +316,7 @@ void run_distance(const DistanceCommand& c) {
     coloured.N = scan.N;
     coloured.C.resize(scan.n_points(), 3);
     WriteOptions write;
+    write.float32_when_exact = true;
     for (Eigen::Index i = 0; i < scan.n_points(); ++i) {
       std::array<std::uint8_t, 3> rgb;
       if (r.signed_computed) {
@@ -261,18 +379,26 @@ void run_distance(const DistanceCommand& c) {
   j["cut_off_mm"] = number(st.max_distance_mm);
   j["n_excluded"] = st.n_excluded;
   j["excluded_fraction"] = st.excluded_weight_fraction;
-  j["timings_s"] = {{"load_scan", load_scan_s},
-                    {"load_mesh", load_mesh_s},
-                    {"build_index", build_s},
-                    {"sign_setup", r.timings.sign_setup_s},
-                    {"query", r.timings.query_s},
-                    {"statistics", r.timings.statistics_s},
-                    {"write", write_s},
-                    {"total", seconds_since(start)}};
-  j["cpu_s"] = {{"load", cpu_loaded - cpu_start},
-                {"build_index", cpu_built - cpu_loaded},
-                {"distance", cpu_measured - cpu_built},
-                {"total", process_cpu_s() - cpu_start}};
+  if (reverse) j["reverse"] = reverse_json(*reverse, st);
+  nlohmann::ordered_json timings = {{"load_scan", load_scan_s},
+                                    {"load_mesh", load_mesh_s},
+                                    {"build_index", build_s},
+                                    {"sign_setup", r.timings.sign_setup_s},
+                                    {"query", r.timings.query_s},
+                                    {"statistics", r.timings.statistics_s}};
+  nlohmann::ordered_json cpu = {{"load", cpu_loaded - cpu_start},
+                                {"build_index", cpu_built - cpu_loaded},
+                                {"distance", cpu_measured - cpu_built}};
+  if (reverse) {
+    timings["reverse_index"] = reverse->index_s;
+    timings["reverse"] = reverse->query_s;
+    cpu["reverse"] = reverse->cpu_s;
+  }
+  timings["write"] = write_s;
+  timings["total"] = seconds_since(start);
+  cpu["total"] = process_cpu_s() - cpu_start;
+  j["timings_s"] = timings;
+  j["cpu_s"] = cpu;
   j["threads"] = c.threads > 0 ? c.threads : tbb::info::default_concurrency();
   nlohmann::ordered_json outputs = nlohmann::ordered_json::object();
   if (!c.out_path.empty()) outputs["per_point"] = c.out_path;
@@ -283,6 +409,11 @@ void run_distance(const DistanceCommand& c) {
   j["outputs"] = outputs;
   nlohmann::ordered_json diagnostics = nlohmann::ordered_json::array();
   for (const Diagnostic& d : r.diagnostics) diagnostics.push_back({{"code", d.code}, {"message", d.message}});
+  if (reverse) {
+    for (const Diagnostic& d : reverse->surface_to_scan.diagnostics) {
+      diagnostics.push_back({{"code", d.code}, {"message", d.message}});
+    }
+  }
   for (const std::string& name : dropped) {
     diagnostics.push_back({{"code", "distance.field_replaced"},
                            {"message", "the scan's own '" + name + "' field was replaced in --out"}});
@@ -313,11 +444,37 @@ void run_distance(const DistanceCommand& c) {
     std::cout << "  cut-off     " << fixed(*st.max_distance_mm, 4) << " mm: " << st.n_excluded << " points excluded ("
               << fixed(100 * st.excluded_weight_fraction, 2) << "%)\n";
   }
+  if (reverse) {
+    const metrics::SurfaceToScanResult& rs = reverse->surface_to_scan;
+    const metrics::ValueSummary& v = rs.statistics.summary;
+    const metrics::ScanSurfaceHausdorff& h = reverse->hausdorff;
+    std::cout << "  reverse     mesh to scan: mean " << fixed(v.mean, 4) << "  RMS " << fixed(v.rms, 4) << "  P95 "
+              << fixed(v.p95, 4) << "  max " << fixed(rs.max_mm, 4) << " mm  (" << rs.samples.size()
+              << " samples, spacing " << fixed(reverse->spacing_mm, 3) << " mm)\n";
+    std::cout << "  coverage    ";
+    for (std::size_t k = 0; k < rs.coverage.size(); ++k) {
+      std::cout << (k ? "  " : "") << fixed(rs.coverage[k].radius_mm, 3)
+                << " mm: " << fixed(100 * rs.coverage[k].covered_fraction, 1) << "%";
+    }
+    std::cout << ";  Hausdorff " << fixed(h.hausdorff_mm, 4) << " to " << fixed(h.hausdorff_upper_bound_mm, 4)
+              << " mm";
+    if (const std::optional<CutOffHausdorff> cut = cut_off_hausdorff(*reverse, st)) {
+      std::cout << " (" << fixed(cut->symmetric_mm, 4) << " to " << fixed(cut->upper_bound_mm, 4)
+                << " mm within the cut-off)\n";
+    } else {
+      std::cout << " (scan to mesh " << fixed(h.scan_to_surface_mm, 4) << ", mesh to scan "
+                << fixed(h.surface_to_scan_mm, 4) << " mm)\n";
+    }
+  }
   std::cout << "  time        load " << fixed(load_scan_s + load_mesh_s, 2) << " s, index " << fixed(build_s, 2)
-            << " s, query " << fixed(r.timings.query_s, 2) << " s, statistics " << fixed(r.timings.statistics_s, 2)
-            << " s, total " << fixed(seconds_since(start), 2) << " s\n";
+            << " s, query " << fixed(r.timings.query_s, 2) << " s, statistics " << fixed(r.timings.statistics_s, 2);
+  if (reverse) std::cout << " s, reverse " << fixed(reverse->index_s + reverse->query_s, 2);
+  std::cout << " s, total " << fixed(seconds_since(start), 2) << " s\n";
   for (const Diagnostic& d : r.diagnostics) {
     if (d.code != "distance.cut_off") print_warning(d.message);
+  }
+  if (reverse) {
+    for (const Diagnostic& d : reverse->surface_to_scan.diagnostics) print_warning(d.message);
   }
   for (const std::string& name : dropped) print_warning("the scan's own '" + name + "' field was replaced in --out");
 }
@@ -351,6 +508,15 @@ void add_distance(CLI::App& app) {
                       "Upper edge of the histogram [mm] (default: the largest included distance)");
   command->add_option("--color-max-mm", c->color_max_mm,
                       "Distance at the end of the colour scale [mm] (default: the P99 distance)");
+  CLI::Option* radii = command->add_option(
+      "--coverage-radius-mm", c->coverage_radii_mm,
+      "Also the reverse direction: sample the mesh surface, send each sample to its nearest scan point, "
+      "report the share of the surface within each radius of the scan [mm], > 0 (a list, or repeated) and "
+      "the symmetric Hausdorff distance with its sampling bound");
+  command->add_option("--surface-spacing-mm", c->surface_spacing_mm,
+                      "Spacing of the mesh samples for --coverage-radius-mm [mm], > 0 (default: the smaller of "
+                      "0.25 mm and half the smallest radius)")
+      ->needs(radii);
   command->add_option("--threads", c->threads, "Worker threads (0: all cores)")->capture_default_str();
   command->callback([c] { run_distance(*c); });
 }

@@ -1,5 +1,6 @@
 // The osteon executable as a user runs it: exit codes, messages, JSON output.
 #include "osteon/core/hash.h"
+#include "osteon/core/io.h"
 #include "run_command.h"
 #include "test_paths.h"
 
@@ -8,6 +9,10 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace osteon {
 namespace {
@@ -131,6 +136,47 @@ TEST(CliConvert, BadUnitIsAClearError) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("--unit must be one of"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.file("x.ply")));
+}
+
+TEST(CliConvert, TransformMovesPointsAndNormalsRigidlyFromTextOrAJsonPointer) {
+  test::TempDir dir;
+  const std::string bone = test::fixture_path("bones/patella_L_VHF.ply");
+  const GeometryData original = read_geometry(bone);
+  // 90 degrees about z, then 10 mm along x: (x, y, z) -> (10 - y, x, z).
+  const std::string matrix = "0 -1 0 10\n1 0 0 0\n0 0 1 0\n0 0 0 1\n";
+  std::ofstream(dir.file("m.txt")) << matrix;
+  std::ofstream(dir.file("poses.json")) << R"({"passes": [{"mesh_from_pass": [[0,-1,0,10],[1,0,0,0],[0,0,1,0],[0,0,0,1]]}]})";
+  for (const std::string spec : {dir.file("m.txt"), dir.file("poses.json") + "#/passes/0/mesh_from_pass"}) {
+    SCOPED_TRACE(spec);
+    const std::string out = dir.file("moved.ply");
+    const auto r = run_osteon("convert " + shell_quote(bone) + " " + shell_quote(out) + " --transform " + shell_quote(spec));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const GeometryData moved = read_geometry(out);
+    ASSERT_EQ(moved.mesh.n_vertices(), original.mesh.n_vertices());
+    EXPECT_EQ(moved.mesh.F, original.mesh.F);
+    for (Eigen::Index v = 0; v < original.mesh.n_vertices(); ++v) {
+      EXPECT_EQ(moved.mesh.V(v, 0), 10 - original.mesh.V(v, 1));  // exact: entries are 0 and ±1
+      EXPECT_EQ(moved.mesh.V(v, 1), original.mesh.V(v, 0));
+      EXPECT_EQ(moved.mesh.V(v, 2), original.mesh.V(v, 2));
+    }
+  }
+  // Not rigid, too few numbers, a pointer to nothing, a missing file: one line each, no output.
+  std::ofstream(dir.file("scale.txt")) << "2 0 0 0 0 2 0 0 0 0 2 0 0 0 0 1";
+  std::ofstream(dir.file("short.txt")) << "1 0 0 0 0 1 0 0 0 0 1 0 0 0 0";
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {dir.file("scale.txt"), "is not a rigid transform"},
+      {dir.file("short.txt"), "must hold exactly 16 numbers"},
+      {dir.file("poses.json") + "#/passes/3/mesh_from_pass", "has no JSON value at"},
+      {dir.file("nothing.txt"), "cannot open the --transform file"}};
+  for (const auto& [spec, message] : bad) {
+    SCOPED_TRACE(spec);
+    const auto r = run_osteon("convert " + shell_quote(bone) + " " + shell_quote(dir.file("bad.ply")) + " --transform " +
+                              shell_quote(spec));
+    EXPECT_EQ(r.exit_code, 1);
+    EXPECT_NE(r.err.find(message), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir.file("bad.ply")));
+  }
 }
 
 }  // namespace
