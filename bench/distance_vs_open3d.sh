@@ -143,10 +143,11 @@ with open(path, "rb") as f:
     while True:
         line = f.readline().decode().strip()
         if line.startswith("element vertex"): n = int(line.split()[2])
-        elif line.startswith("property double"): names.append(line.split()[2])
+        elif line.startswith("property double"): names.append((line.split()[2], "<f8"))
+        elif line.startswith("property float"): names.append((line.split()[2], "<f4"))  # x, y, z of a float scan
         elif line.startswith("property"): sys.exit("unexpected property type: " + line)
         elif line == "end_header": break
-    data = np.fromfile(f, dtype=np.dtype([(name, "<f8") for name in names]), count=n)
+    data = np.fromfile(f, dtype=np.dtype(names), count=n)
 ours, theirs = data["distance"], np.load(sys.argv[2]).astype(np.float64)
 diff = np.abs(ours - theirs)
 print(f"{diff.max():.3e} {np.quantile(diff, 0.99):.3e} {np.median(diff):.3e} {n}")

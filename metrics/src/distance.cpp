@@ -101,7 +101,7 @@ PointToSurfaceResult point_to_surface(const Eigen::Ref<const Points3>& points, c
     result.diagnostics.push_back(
         {"distance.open_mesh", result.signed_computed
                                    ? "mesh is open or non-manifold: signed distances are NaN where the sign is undefined"
-                                   : "mesh is open or non-manifold: signed distances not computed (use SignMode::Always)"});
+                                   : "mesh is open or non-manifold: signed distances not computed (SignMode::Always, `osteon distance --signed`, gives them where defined)"});
   }
   if (index.n_degenerate_faces() > 0) {
     result.diagnostics.push_back({"distance.degenerate_faces", std::to_string(index.n_degenerate_faces()) +
@@ -126,6 +126,17 @@ PointToSurfaceResult point_to_surface(const Eigen::Ref<const Points3>& points, c
   result.feature = std::move(closest.feature);
   result.closest_mm = std::move(closest.closest_mm);
   result.n_sign_undefined = closest.n_sign_undefined;
+  if (result.signed_computed && index.is_inward()) {
+    // The faces' side is the inside: flip, so that positive stays outside the enclosed volume
+    // (a closed mesh has one; 0 and NaN are left as they are).
+    for (Eigen::Index i = 0; i < result.signed_distance_mm.size(); ++i) {
+      double& s = result.signed_distance_mm[i];
+      if (s != 0 && !std::isnan(s)) s = -s;
+    }
+    result.diagnostics.push_back({"distance.inward_orientation",
+                                  "mesh faces point into the volume they enclose (negative signed volume): signs "
+                                  "taken relative to that volume, positive outside"});
+  }
 
   if (result.signed_computed && result.n_sign_undefined > 0) {
     std::int64_t by_status[5] = {0, 0, 0, 0, 0};

@@ -1,11 +1,17 @@
 #include "osteon/metrics/statistics.h"
 
 #include "osteon/core/error.h"
+#include "osteon/core/memory.h"
+#include "radix_sort.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <numeric>
 #include <string>
 
@@ -46,26 +52,70 @@ void check_sample(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::
   }
 }
 
+// Order-preserving bit keys of finite doubles other than -0: unsigned order of the keys is
+// the numeric order of the values, and the map is invertible.
+inline std::uint64_t order_key(double x) {
+  std::uint64_t b;
+  std::memcpy(&b, &x, sizeof b);
+  return (b >> 63) ? ~b : b | (std::uint64_t{1} << 63);
+}
+inline double from_order_key(std::uint64_t k) {
+  const std::uint64_t b = (k >> 63) ? k & ~(std::uint64_t{1} << 63) : ~k;
+  double x;
+  std::memcpy(&x, &b, sizeof x);
+  return x;
+}
+
 // Values with positive weight, sorted, with Hazen plotting positions.
+//
+// Unit weights (none given, or every weight 0 or 1, as for the included points of a scan) take
+// a fast path with the same result to the bit: the positive-weight values are sorted as plain
+// doubles (ties are equal bits, so their order is invisible) and the positions are computed on
+// demand as (k + 1 - 0.5) / n, which is what the general formula gives, since compensated sums
+// of ones are exact integers. Values equal to -0 take the general path: a pair sort orders -0
+// and +0 by index, bit keys would not.
 struct SortedSample {
-  std::vector<double> x, position;
+  std::vector<double> x, position;  // position: empty when unit
   double total_weight = 0;
+  bool unit = false;
 
   SortedSample(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights) {
+    const Eigen::Index n = values.size();
+    unit = true;
+    for (Eigen::Index i = 0; i < n && unit; ++i) {
+      if (weights && (*weights)[i] != 0 && (*weights)[i] != 1) unit = false;
+      if (values[i] == 0 && std::signbit(values[i])) unit = false;
+    }
+    if (unit) {
+      std::vector<std::uint64_t> keys;
+      resize_prepared(keys, static_cast<std::size_t>(weights ? (weights->array() > 0).count() : n));
+      std::size_t m = 0;
+      for (Eigen::Index i = 0; i < n; ++i) {
+        if (!weights || (*weights)[i] > 0) keys[m++] = order_key(values[i]);
+      }
+      detail::radix_sort(keys);
+      resize_prepared(x, m);
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, m, 65536), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t k = r.begin(); k < r.end(); ++k) x[k] = from_order_key(keys[k]);
+      });
+      total_weight = static_cast<double>(x.size());
+      return;
+    }
     // Sorting (value, index) pairs is the stable sort by value (ties keep index order, which
     // fixes the plotting positions of tied weighted values), and unlike an indirect
-    // std::stable_sort it runs in parallel: this sort dominates the statistics of a scan.
+    // std::stable_sort it runs in parallel.
     std::vector<std::pair<double, Eigen::Index>> sorted;
-    sorted.reserve(static_cast<std::size_t>(values.size()));
-    for (Eigen::Index i = 0; i < values.size(); ++i) {
+    sorted.reserve(static_cast<std::size_t>(n));
+    prepare_for_writing(sorted.data(), static_cast<std::size_t>(n) * sizeof(sorted[0]));
+    for (Eigen::Index i = 0; i < n; ++i) {
       if (!weights || (*weights)[i] > 0) sorted.emplace_back(values[i], i);
     }
     tbb::parallel_sort(sorted.begin(), sorted.end());
     CompensatedSum total;
     for (const auto& [value, i] : sorted) total.add(weights ? (*weights)[i] : 1.0);
     total_weight = total.value();
-    x.resize(sorted.size());
-    position.resize(sorted.size());
+    resize_prepared(x, sorted.size());
+    resize_prepared(position, sorted.size());
     CompensatedSum cumulative;
     for (std::size_t k = 0; k < sorted.size(); ++k) {
       const double w = weights ? (*weights)[sorted[k].second] : 1.0;
@@ -75,14 +125,27 @@ struct SortedSample {
     }
   }
 
+  double position_of(std::size_t k) const {
+    return unit ? (static_cast<double>(k + 1) - 0.5) / total_weight : position[k];
+  }
+
   double quantile(double p) const {
     if (x.empty()) return 0;
-    if (p <= position.front()) return x.front();
-    if (p >= position.back()) return x.back();
-    const auto upper = std::upper_bound(position.begin(), position.end(), p);
-    const auto k = static_cast<std::size_t>(upper - position.begin());  // position[k-1] <= p < position[k]
-    const double span = position[k] - position[k - 1];
-    const double t = span > 0 ? (p - position[k - 1]) / span : 0.0;
+    if (p <= position_of(0)) return x.front();
+    if (p >= position_of(x.size() - 1)) return x.back();
+    // k: the first position above p, so position[k-1] <= p < position[k] (upper_bound).
+    std::size_t lo = 0, hi = x.size();
+    while (lo < hi) {
+      const std::size_t mid = lo + (hi - lo) / 2;
+      if (p < position_of(mid)) {
+        hi = mid;
+      } else {
+        lo = mid + 1;
+      }
+    }
+    const std::size_t k = lo;
+    const double span = position_of(k) - position_of(k - 1);
+    const double t = span > 0 ? (p - position_of(k - 1)) / span : 0.0;
     return x[k - 1] + t * (x[k] - x[k - 1]);
   }
 };
@@ -95,9 +158,10 @@ double quantile(const Eigen::Ref<const Eigen::VectorXd>& values, double p, const
   return SortedSample(values, weights).quantile(p);
 }
 
-ValueSummary summarize(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights) {
-  check_sample(values, weights, "metrics::summarize");
-  const SortedSample sorted(values, weights);
+namespace {
+
+ValueSummary summarize_sorted(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights,
+                              const SortedSample& sorted) {
   ValueSummary s;
   s.count = static_cast<std::int64_t>(sorted.x.size());
   if (s.count == 0 || !(sorted.total_weight > 0)) return ValueSummary{};
@@ -129,6 +193,13 @@ ValueSummary summarize(const Eigen::Ref<const Eigen::VectorXd>& values, const Ei
   s.p95 = sorted.quantile(0.95);
   s.p99 = sorted.quantile(0.99);
   return s;
+}
+
+}  // namespace
+
+ValueSummary summarize(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights) {
+  check_sample(values, weights, "metrics::summarize");
+  return summarize_sorted(values, weights, SortedSample(values, weights));
 }
 
 DistanceStatistics distance_statistics(const Eigen::Ref<const Eigen::VectorXd>& distances_mm,
@@ -165,49 +236,70 @@ DistanceStatistics distance_statistics(const Eigen::Ref<const Eigen::VectorXd>& 
   }
 
   const Eigen::Index n = distances_mm.size();
-  // Included weights: the caller's weights with outliers (beyond the cut-off) zeroed.
-  Eigen::VectorXd included = weights ? *weights : Eigen::VectorXd::Ones(n);
+  // Included weights: the caller's weights with outliers (beyond the cut-off) zeroed; without
+  // weights and with nothing cut off, none (all ones: the same sums, without 8 bytes a value
+  // of fresh memory).
   DistanceStatistics stats;
   stats.max_distance_mm = options.max_distance_mm;
   CompensatedSum all_weight, excluded_weight;
   for (Eigen::Index i = 0; i < n; ++i) {
-    all_weight.add(included[i]);
+    const double w = weights ? (*weights)[i] : 1.0;
+    all_weight.add(w);
     if (options.max_distance_mm && distances_mm[i] > *options.max_distance_mm) {
       ++stats.n_excluded;
-      excluded_weight.add(included[i]);
-      included[i] = 0;
+      excluded_weight.add(w);
     }
   }
+  Eigen::VectorXd included_storage;
+  const Eigen::VectorXd* included = weights;
+  if (weights || stats.n_excluded > 0) {
+    included_storage.resize(n);
+    prepare_for_writing(included_storage.data(), static_cast<std::size_t>(n) * sizeof(double));
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const bool cut = options.max_distance_mm && distances_mm[i] > *options.max_distance_mm;
+      included_storage[i] = cut ? 0.0 : (weights ? (*weights)[i] : 1.0);
+    }
+    included = &included_storage;
+  }
+  auto weight = [&](Eigen::Index i) { return included ? (*included)[i] : 1.0; };
   stats.excluded_weight_fraction = all_weight.value() > 0 ? excluded_weight.value() / all_weight.value() : 0.0;
-  stats.summary = summarize(distances_mm, &included);
+  const SortedSample sorted(distances_mm, included);
+  stats.summary = summarize_sorted(distances_mm, included, sorted);
   const double W = stats.summary.total_weight;
 
   if (signed_mm) {
     CompensatedSum signed_weight, signed_sum;
     for (Eigen::Index i = 0; i < n; ++i) {
-      if (included[i] <= 0 || std::isnan((*signed_mm)[i])) continue;
+      if (weight(i) <= 0 || std::isnan((*signed_mm)[i])) continue;
       ++stats.n_signed;
-      signed_weight.add(included[i]);
-      signed_sum.add(included[i] * (*signed_mm)[i]);
+      signed_weight.add(weight(i));
+      signed_sum.add(weight(i) * (*signed_mm)[i]);
     }
     if (stats.n_signed > 0 && signed_weight.value() > 0) {
       const double mean = signed_sum.value() / signed_weight.value();
       CompensatedSum deviation_sq;
       for (Eigen::Index i = 0; i < n; ++i) {
-        if (included[i] <= 0 || std::isnan((*signed_mm)[i])) continue;
+        if (weight(i) <= 0 || std::isnan((*signed_mm)[i])) continue;
         const double d = (*signed_mm)[i] - mean;
-        deviation_sq.add(included[i] * d * d);
+        deviation_sq.add(weight(i) * d * d);
       }
       stats.mean_signed_mm = mean;
       stats.sd_signed_mm = std::sqrt(deviation_sq.value() / signed_weight.value());
     }
   }
 
+  // With unit weights, counts come from the sorted values: compensated sums of ones are exact
+  // integers, so the shares are the same to the bit.
   stats.tolerances_mm = options.tolerances_mm;
   for (double t : options.tolerances_mm) {
+    if (sorted.unit) {
+      const auto within = std::upper_bound(sorted.x.begin(), sorted.x.end(), t) - sorted.x.begin();
+      stats.share_within.push_back(W > 0 ? static_cast<double>(within) / W : 0.0);
+      continue;
+    }
     CompensatedSum within;
     for (Eigen::Index i = 0; i < n; ++i) {
-      if (included[i] > 0 && distances_mm[i] <= t) within.add(included[i]);
+      if (weight(i) > 0 && distances_mm[i] <= t) within.add(weight(i));
     }
     stats.share_within.push_back(W > 0 ? within.value() / W : 0.0);
   }
@@ -220,15 +312,30 @@ DistanceStatistics distance_statistics(const Eigen::Ref<const Eigen::VectorXd>& 
   h.edges_mm.resize(static_cast<std::size_t>(bins) + 1);
   for (int b = 0; b <= bins; ++b) h.edges_mm[static_cast<std::size_t>(b)] = top * b / bins;
   h.counts.assign(static_cast<std::size_t>(bins), 0);
+  auto bin_of = [&](double d) {
+    const auto b = static_cast<std::size_t>(std::floor(d / top * bins));
+    return std::min(b, static_cast<std::size_t>(bins) - 1);  // the last bin is closed on the right
+  };
+  h.weight_fractions.resize(static_cast<std::size_t>(bins));
+  if (sorted.unit) {
+    // bin_of is monotone in d (each rounding step is), so each bin is a run of the sorted values.
+    const auto end = std::upper_bound(sorted.x.begin(), sorted.x.end(), top);
+    auto from = sorted.x.begin();
+    for (std::size_t b = 0; b < static_cast<std::size_t>(bins); ++b) {
+      const auto to = std::partition_point(from, end, [&](double d) { return bin_of(d) <= b; });
+      h.counts[b] = to - from;
+      h.weight_fractions[b] = W > 0 ? static_cast<double>(h.counts[b]) / W : 0.0;
+      from = to;
+    }
+    return stats;
+  }
   std::vector<CompensatedSum> bin_weight(static_cast<std::size_t>(bins));
   for (Eigen::Index i = 0; i < n; ++i) {
-    if (included[i] <= 0 || distances_mm[i] > top) continue;
-    auto b = static_cast<std::size_t>(std::floor(distances_mm[i] / top * bins));
-    b = std::min(b, static_cast<std::size_t>(bins) - 1);  // the last bin is closed on the right
+    if (weight(i) <= 0 || distances_mm[i] > top) continue;
+    const std::size_t b = bin_of(distances_mm[i]);
     ++h.counts[b];
-    bin_weight[b].add(included[i]);
+    bin_weight[b].add(weight(i));
   }
-  h.weight_fractions.resize(static_cast<std::size_t>(bins));
   for (std::size_t b = 0; b < bin_weight.size(); ++b) h.weight_fractions[b] = W > 0 ? bin_weight[b].value() / W : 0.0;
   return stats;
 }

@@ -9,7 +9,9 @@
 #include "osteon/metrics/surface_index.h"
 
 #include "osteon/core/error.h"
+#include "osteon/core/memory.h"
 #include "osteon/core/validate.h"
+#include "radix_sort.h"
 
 #include <embree3/rtcore.h>
 #include <tbb/blocked_range.h>
@@ -294,6 +296,7 @@ class MortonKeys {
   std::int64_t index(std::uint64_t key) const {
     return static_cast<std::int64_t>(key & ((std::uint64_t{1} << index_bits_) - 1));
   }
+  int index_bits() const { return index_bits_; }
 
  private:
   int index_bits_ = 1;
@@ -312,9 +315,13 @@ inline SignStatus worse(SignStatus a, SignStatus b) {
 struct SignData {
   std::vector<std::int32_t> neighbour;      // 3F: the face across edge k of f, or -1
   std::vector<SignStatus> edge_status;      // 3F
-  Points3 vertex_normal;                    // #V×3 angle-weighted sums (not normalised: only signs matter)
+  // Faces around each vertex (repeated-index faces left out, as in mesh_topology), ascending,
+  // as CSR: incident[offset[v] .. offset[v + 1]).
+  std::vector<std::int64_t> offset;         // #V + 1
+  std::vector<std::int32_t> incident;
   std::vector<SignStatus> vertex_status;    // #V
   bool is_closed = false;
+  double signed_volume_mm3 = 0;             // Σ a·(b×c)/6 over the faces, recentred
 };
 
 // What the query callback reads: the exact geometry.
@@ -340,7 +347,7 @@ struct SurfaceIndex::Impl {
   std::int64_t n_input_vertices = 0;
   double block_extent_mm = 0;       // largest diagonal of a block of queries (see Patch)
   // Morton keys of the internal faces' centroids (in input coordinates), ascending: a query's
-  // own key finds faces near it in O(log F), a cheap first bound for a lone query.
+  // own key finds faces near it in O(log F), a first candidate after a jump of the query curve.
   std::optional<MortonKeys> face_morton;
   std::vector<std::uint64_t> face_keys;
   BoundingBox bbox;
@@ -366,6 +373,23 @@ struct SurfaceIndex::Impl {
 
   void prepare_signs();
   SignStatus sign_normal(std::int32_t f, ClosestFeature feature, Vec3& normal) const;
+  int corner_of(std::int32_t g, std::int32_t v) const { return F(g, 0) == v ? 0 : (F(g, 1) == v ? 1 : 2); }
+  // Angle-weighted pseudo-normal of a vertex, not normalised (only signs matter). Computed
+  // when a query needs it: few closest points are vertices, and an atan2 per corner of the
+  // whole mesh up front costs more than all of those together.
+  Vec3 vertex_normal(std::int32_t v) const {
+    Vec3 normal = Vec3::Zero();
+    for (auto i = sign.offset[static_cast<std::size_t>(v)]; i < sign.offset[static_cast<std::size_t>(v) + 1]; ++i) {
+      const std::int32_t g = sign.incident[static_cast<std::size_t>(i)];
+      const int k = corner_of(g, v);
+      const Vec3 p = V.row(v);
+      const Vec3 u = Vec3(V.row(F(g, (k + 1) % 3))) - p;
+      const Vec3 w = Vec3(V.row(F(g, (k + 2) % 3))) - p;
+      const double angle_rad = std::atan2(u.cross(w).norm(), u.dot(w));
+      normal += angle_rad * face_normal(g);
+    }
+    return normal;
+  }
   // Unit outward normal of a face, zero for flat and repeated-index faces. Recomputed where
   // needed rather than stored: #F×3 doubles of fresh memory cost more than the cross products.
   Vec3 face_normal(std::int32_t f) const {
@@ -402,6 +426,53 @@ inline bool offer(Best& b, const Vec3& q, const Triangle& t, std::int32_t face, 
     return true;
   }
   return false;
+}
+
+// A greedy walk over the mesh from b's face: offers the faces next to the feature holding b's
+// closest point (the face across an edge, the faces around a vertex) while that improves b.
+// Gives a bound that is usually the answer, after a few triangle tests; only a bound, since a
+// local minimum need not be the global one.
+// Faces already offered to one query, so that a later pass can skip them (an offer of the same
+// face again cannot change the answer). Holds the first kMax; later ones are simply re-offered.
+struct Offered {
+  static constexpr int kMax = 16;
+  std::array<std::int32_t, kMax> face;
+  int n = 0;
+  void add(std::int32_t f) {
+    if (n < kMax) face[static_cast<std::size_t>(n++)] = f;
+  }
+  bool has(std::int32_t f) const {
+    for (int i = 0; i < n; ++i) {
+      if (face[static_cast<std::size_t>(i)] == f) return true;
+    }
+    return false;
+  }
+};
+
+void descend(Best& b, const Vec3& q, const Geometry& g, const SignData& sign, Offered& offered) {
+  for (int step = 0; step < 64 && b.face >= 0; ++step) {
+    const std::int32_t f = b.face;
+    const int code = static_cast<int>(b.hit.feature);
+    if (b.hit.feature == ClosestFeature::Face) return;
+    bool improved = false;
+    if (code <= static_cast<int>(ClosestFeature::Edge2)) {
+      const int k = code - static_cast<int>(ClosestFeature::Edge0);
+      const std::int32_t h = sign.neighbour[static_cast<std::size_t>(3 * f + k)];
+      if (h >= 0) {
+        improved = offer(b, q, load_triangle(g.V, g.F, g.kind, h), h, g.original_face[static_cast<std::size_t>(h)]);
+        offered.add(h);
+      }
+    } else {
+      const std::int32_t v = g.F(f, code - static_cast<int>(ClosestFeature::Vertex0));
+      for (auto i = sign.offset[static_cast<std::size_t>(v)]; i < sign.offset[static_cast<std::size_t>(v) + 1]; ++i) {
+        const std::int32_t h = sign.incident[static_cast<std::size_t>(i)];
+        if (h == f) continue;
+        improved |= offer(b, q, load_triangle(g.V, g.F, g.kind, h), h, g.original_face[static_cast<std::size_t>(h)]);
+        offered.add(h);
+      }
+    }
+    if (!improved) return;
+  }
 }
 
 // The float radius Embree may cull with so that every triangle within `distance_mm` of the
@@ -473,62 +544,74 @@ void SurfaceIndex::Impl::prepare_signs() {
   const Eigen::Index n_f = F.rows();
   const Eigen::Index n_v = V.rows();
   SignData& d = sign;
-  d.neighbour.assign(static_cast<std::size_t>(3 * n_f), -1);
-  d.edge_status.assign(static_cast<std::size_t>(3 * n_f), SignStatus::Defined);
-  d.vertex_normal.resize(n_v, 3);  // every row written below
-  d.vertex_status.assign(static_cast<std::size_t>(n_v), SignStatus::Defined);
+  // Every entry of these is written below; fresh pages are prepared first (osteon/core/memory.h).
+  resize_prepared(d.neighbour, static_cast<std::size_t>(3 * n_f));
+  resize_prepared(d.edge_status, static_cast<std::size_t>(3 * n_f));
+  resize_prepared(d.vertex_status, static_cast<std::size_t>(n_v));
 
-  // Faces around each vertex (repeated-index faces left out, as in mesh_topology), CSR.
-  std::vector<std::int64_t> offset(static_cast<std::size_t>(n_v + 1), 0);
+  // CSR of the faces around each vertex. Serial, so that each list is in ascending face order
+  // (which fixes the order of the pseudo-normal sums): counts, inclusive prefix sums, then a
+  // fill from the last face down that leaves offset[v] at the start of v's list.
+  std::vector<std::int64_t>& offset = d.offset;
+  resize_prepared(offset, static_cast<std::size_t>(n_v + 1));
   for (Eigen::Index f = 0; f < n_f; ++f) {
     if (kind[static_cast<std::size_t>(f)] == kRepeated) continue;
-    for (int k = 0; k < 3; ++k) ++offset[static_cast<std::size_t>(F(f, k)) + 1];
+    for (int k = 0; k < 3; ++k) ++offset[static_cast<std::size_t>(F(f, k))];
   }
-  for (std::size_t v = 0; v < static_cast<std::size_t>(n_v); ++v) offset[v + 1] += offset[v];
-  std::vector<std::int32_t> incident(static_cast<std::size_t>(offset.back()));
-  {
-    std::vector<std::int64_t> fill(offset.begin(), offset.end() - 1);
-    for (Eigen::Index f = 0; f < n_f; ++f) {
-      if (kind[static_cast<std::size_t>(f)] == kRepeated) continue;
-      for (int k = 0; k < 3; ++k) incident[static_cast<std::size_t>(fill[static_cast<std::size_t>(F(f, k))]++)] = static_cast<std::int32_t>(f);
+  for (std::size_t v = 1; v < static_cast<std::size_t>(n_v); ++v) offset[v] += offset[v - 1];
+  offset[static_cast<std::size_t>(n_v)] = n_v > 0 ? offset[static_cast<std::size_t>(n_v) - 1] : 0;
+  std::vector<std::int32_t>& incident = d.incident;
+  resize_prepared(incident, static_cast<std::size_t>(offset.back()));
+  for (Eigen::Index f = n_f - 1; f >= 0; --f) {
+    if (kind[static_cast<std::size_t>(f)] == kRepeated) continue;
+    for (int k = 2; k >= 0; --k) {
+      incident[static_cast<std::size_t>(--offset[static_cast<std::size_t>(F(f, k))])] = static_cast<std::int32_t>(f);
     }
   }
 
-  auto corner_of = [&](std::int32_t g, std::int32_t v) {
-    return F(g, 0) == v ? 0 : (F(g, 1) == v ? 1 : 2);
-  };
-
-  std::atomic<bool> open_or_non_manifold{false};
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_f, 4096), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    bool local_open = false;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_f, 8192), [&](const tbb::blocked_range<Eigen::Index>& r) {
     for (Eigen::Index f = r.begin(); f < r.end(); ++f) {
-      const std::uint8_t kf = kind[static_cast<std::size_t>(f)];
-      if (kf == kRepeated) {
-        for (int k = 0; k < 3; ++k) d.edge_status[static_cast<std::size_t>(3 * f + k)] = SignStatus::Degenerate;
-        continue;
-      }
+      if (kind[static_cast<std::size_t>(f)] != kRepeated) continue;
       for (int k = 0; k < 3; ++k) {
-        const std::int32_t a = F(f, k), b = F(f, (k + 1) % 3);
-        // Scan the shorter incidence list for faces containing both a and b.
-        const std::int32_t x = (offset[static_cast<std::size_t>(a) + 1] - offset[static_cast<std::size_t>(a)] <=
-                                offset[static_cast<std::size_t>(b) + 1] - offset[static_cast<std::size_t>(b)])
-                                   ? a
-                                   : b;
-        int uses = 0;
+        d.edge_status[static_cast<std::size_t>(3 * f + k)] = SignStatus::Degenerate;
+        d.neighbour[static_cast<std::size_t>(3 * f + k)] = -1;
+      }
+    }
+  });
+
+  // Edges, from the vertex they leave: edge k of g runs v -> next; every face holding both v
+  // and next is in v's list, with next either after v (same direction as g) or before it. Each
+  // edge of a face is written by exactly one vertex.
+  std::atomic<bool> open_or_non_manifold{false};
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_v, 4096), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    bool local_open = false;
+    std::vector<std::int32_t> next, prev;
+    std::vector<int> corner;
+    for (Eigen::Index v = r.begin(); v < r.end(); ++v) {
+      const auto begin = offset[static_cast<std::size_t>(v)], end = offset[static_cast<std::size_t>(v) + 1];
+      const auto n = static_cast<std::size_t>(end - begin);
+      next.resize(n);
+      prev.resize(n);
+      corner.resize(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::int32_t g = incident[static_cast<std::size_t>(begin) + i];
+        const int k = corner_of(g, static_cast<std::int32_t>(v));
+        corner[i] = k;
+        next[i] = F(g, (k + 1) % 3);
+        prev[i] = F(g, (k + 2) % 3);
+      }
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::int32_t f = incident[static_cast<std::size_t>(begin) + i];
+        int uses = 1;
         std::int32_t other = -1;
         bool same_direction = false;
-        for (std::int64_t i = offset[static_cast<std::size_t>(x)]; i < offset[static_cast<std::size_t>(x) + 1]; ++i) {
-          const std::int32_t g = incident[static_cast<std::size_t>(i)];
-          const int ja = corner_of(g, a);
-          if (F(g, ja) != a) continue;
-          const bool forward = F(g, (ja + 1) % 3) == b;
-          const bool backward = F(g, (ja + 2) % 3) == b;
-          if (!forward && !backward) continue;
+        for (std::size_t j = 0; j < n; ++j) {
+          if (j == i) continue;
+          const bool forward = next[j] == next[i];
+          if (!forward && prev[j] != next[i]) continue;
           ++uses;
-          if (g != f) {
-            other = g;
-            same_direction = forward;
-          }
+          other = incident[static_cast<std::size_t>(begin) + j];  // read only when it is the one other face
+          same_direction = forward;
         }
         SignStatus status = SignStatus::Defined;
         if (uses == 1) {
@@ -539,11 +622,12 @@ void SurfaceIndex::Impl::prepare_signs() {
           local_open = true;
         } else if (same_direction) {
           status = SignStatus::Inconsistent;
-        } else if (kf == kFlat || kind[static_cast<std::size_t>(other)] == kFlat) {
+        } else if (kind[static_cast<std::size_t>(f)] == kFlat || kind[static_cast<std::size_t>(other)] == kFlat) {
           status = SignStatus::Degenerate;
         }
-        d.edge_status[static_cast<std::size_t>(3 * f + k)] = status;
-        if (uses == 2) d.neighbour[static_cast<std::size_t>(3 * f + k)] = other;
+        const auto e = static_cast<std::size_t>(3 * f + corner[i]);
+        d.edge_status[e] = status;
+        d.neighbour[e] = uses == 2 ? other : -1;
       }
     }
     if (local_open) open_or_non_manifold.store(true, std::memory_order_relaxed);
@@ -555,23 +639,16 @@ void SurfaceIndex::Impl::prepare_signs() {
     for (Eigen::Index v = r.begin(); v < r.end(); ++v) {
       const auto begin = offset[static_cast<std::size_t>(v)], end = offset[static_cast<std::size_t>(v) + 1];
       if (begin == end) {  // unreferenced, or only in repeated-index faces: never a signed feature
-        d.vertex_normal.row(v).setZero();
         d.vertex_status[static_cast<std::size_t>(v)] = SignStatus::Degenerate;
         continue;
       }
       SignStatus status = SignStatus::Defined;
-      Vec3 normal = Vec3::Zero();
       for (auto i = begin; i < end; ++i) {
         const std::int32_t g = incident[static_cast<std::size_t>(i)];
         const int k = corner_of(g, static_cast<std::int32_t>(v));
         status = worse(status, d.edge_status[static_cast<std::size_t>(3 * g + k)]);
         status = worse(status, d.edge_status[static_cast<std::size_t>(3 * g + (k + 2) % 3)]);
         if (kind[static_cast<std::size_t>(g)] == kFlat) status = worse(status, SignStatus::Degenerate);
-        const Vec3 p = V.row(v);
-        const Vec3 u = Vec3(V.row(F(g, (k + 1) % 3))) - p;
-        const Vec3 w = Vec3(V.row(F(g, (k + 2) % 3))) - p;
-        const double angle_rad = std::atan2(u.cross(w).norm(), u.dot(w));
-        normal += angle_rad * face_normal(g);
       }
       if (status == SignStatus::Defined) {
         // Every edge here is manifold: walk the fan across edges at v; a pinched vertex (two
@@ -594,9 +671,26 @@ void SurfaceIndex::Impl::prepare_signs() {
         if (steps != end - begin) status = SignStatus::NonManifold;
       }
       d.vertex_status[static_cast<std::size_t>(v)] = status;
-      d.vertex_normal.row(v) = normal;
     }
   });
+
+  // Orientation: the signed volume, in fixed blocks summed in order (the same bits for any
+  // thread count). Positive when the faces point out of the volume they enclose.
+  {
+    constexpr Eigen::Index kBlock = 65536;
+    const Eigen::Index n_blocks = (n_f + kBlock - 1) / kBlock;
+    std::vector<double> partial(static_cast<std::size_t>(n_blocks), 0.0);
+    tbb::parallel_for(Eigen::Index{0}, n_blocks, [&](Eigen::Index b) {
+      double sum = 0;
+      for (Eigen::Index f = b * kBlock; f < std::min(n_f, (b + 1) * kBlock); ++f) {
+        sum += Vec3(V.row(F(f, 0))).dot(Vec3(V.row(F(f, 1))).cross(Vec3(V.row(F(f, 2)))));
+      }
+      partial[static_cast<std::size_t>(b)] = sum;
+    });
+    double volume = 0;
+    for (const double p : partial) volume += p;
+    d.signed_volume_mm3 = volume / 6;
+  }
 }
 
 SignStatus SurfaceIndex::Impl::sign_normal(std::int32_t f, ClosestFeature feature, Vec3& normal) const {
@@ -624,7 +718,7 @@ SignStatus SurfaceIndex::Impl::sign_normal(std::int32_t f, ClosestFeature featur
   if (sign.vertex_status[static_cast<std::size_t>(v)] != SignStatus::Defined) {
     return sign.vertex_status[static_cast<std::size_t>(v)];
   }
-  normal = sign.vertex_normal.row(v);
+  normal = vertex_normal(v);
   return SignStatus::Defined;
 }
 
@@ -665,9 +759,12 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
   // their vertices, sit together in memory, which makes the exact double tests (the main cost
   // of a query) cache hits. Corner order inside each face is kept, so barycentric weights and
   // features refer to the input's F(f, :); ties compare input face indices.
+  // All in parallel: the first-use numbering is the rank of each vertex's first position
+  // 3i + k in the sorted faces (an atomic minimum), counted by a blocked prefix sum.
   {
     const MortonKeys morton(n_f, lo, hi);
-    std::vector<std::uint64_t> keys(static_cast<std::size_t>(n_f));
+    std::vector<std::uint64_t> keys;
+    resize_prepared(keys, static_cast<std::size_t>(n_f));
     tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_f, 8192), [&](const tbb::blocked_range<Eigen::Index>& r) {
       for (Eigen::Index f = r.begin(); f < r.end(); ++f) {
         const Eigen::Vector3d c = (Eigen::Vector3d(mesh.V.row(mesh.F(f, 0))) + Eigen::Vector3d(mesh.V.row(mesh.F(f, 1))) +
@@ -675,34 +772,81 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
         keys[static_cast<std::size_t>(f)] = morton.key(c, f);
       }
     });
-    tbb::parallel_sort(keys.begin(), keys.end());
+    detail::radix_sort(keys, morton.index_bits());  // keys were made in face order
     m.face_morton = morton;
-    m.geom.original_face.resize(static_cast<std::size_t>(n_f));
-    std::vector<std::int32_t> new_of_old(static_cast<std::size_t>(mesh.n_vertices()), -1);
-    std::vector<std::int32_t> old_of_new;
-    old_of_new.reserve(static_cast<std::size_t>(mesh.n_vertices()));
+    resize_prepared(m.geom.original_face, static_cast<std::size_t>(n_f));
     m.F.resize(n_f, 3);
-    for (Eigen::Index i = 0; i < n_f; ++i) {
-      const auto f = static_cast<Eigen::Index>(morton.index(keys[static_cast<std::size_t>(i)]));
-      m.geom.original_face[static_cast<std::size_t>(i)] = static_cast<std::int32_t>(f);
-      for (int k = 0; k < 3; ++k) {
-        std::int32_t& id = new_of_old[static_cast<std::size_t>(mesh.F(f, k))];
-        if (id < 0) {
-          id = static_cast<std::int32_t>(old_of_new.size());
-          old_of_new.push_back(mesh.F(f, k));
+    prepare_for_writing(m.F.data(), static_cast<std::size_t>(3 * n_f) * sizeof(std::int32_t));
+    const auto n_in = static_cast<std::size_t>(mesh.n_vertices());
+    constexpr std::uint64_t kNever = std::numeric_limits<std::uint64_t>::max();
+    std::vector<std::uint64_t> first;
+    first.reserve(n_in);
+    prepare_for_writing(first.data(), n_in * sizeof(std::uint64_t));
+    first.assign(n_in, kNever);
+    // m.F first holds the input's vertex indices, in internal face order.
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_f, 8192), [&](const tbb::blocked_range<Eigen::Index>& r) {
+      for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
+        const auto f = static_cast<Eigen::Index>(morton.index(keys[static_cast<std::size_t>(i)]));
+        m.geom.original_face[static_cast<std::size_t>(i)] = static_cast<std::int32_t>(f);
+        for (int k = 0; k < 3; ++k) {
+          const std::int32_t v = mesh.F(f, k);
+          m.F(i, k) = v;
+          const auto position = static_cast<std::uint64_t>(3 * i + k);
+          std::uint64_t seen = __atomic_load_n(&first[static_cast<std::size_t>(v)], __ATOMIC_RELAXED);
+          while (position < seen && !__atomic_compare_exchange_n(&first[static_cast<std::size_t>(v)], &seen, position,
+                                                                  true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {
+          }
         }
-        m.F(i, k) = id;
       }
-    }
+    });
+    // New vertex id = number of first positions before this one, per block of positions.
+    const std::int32_t* const corner = m.F.data();  // row-major: corner p = 3i + k
+    const auto n_corners = static_cast<std::size_t>(3 * n_f);
+    constexpr std::size_t kBlock = std::size_t{1} << 16;
+    const std::size_t n_blocks = (n_corners + kBlock - 1) / kBlock;
+    std::vector<std::int32_t> block_start(n_blocks + 1, 0);
+    tbb::parallel_for(std::size_t{0}, n_blocks, [&](std::size_t b) {
+      std::int32_t count = 0;
+      for (std::size_t p = b * kBlock; p < std::min(n_corners, (b + 1) * kBlock); ++p) {
+        count += first[static_cast<std::size_t>(corner[p])] == p;
+      }
+      block_start[b + 1] = count;
+    });
+    for (std::size_t b = 0; b < n_blocks; ++b) block_start[b + 1] += block_start[b];
+    std::vector<std::int32_t> old_of_new, new_of_old;
+    resize_prepared(old_of_new, static_cast<std::size_t>(block_start[n_blocks]));
+    resize_prepared(new_of_old, n_in);
+    tbb::parallel_for(std::size_t{0}, n_blocks, [&](std::size_t b) {
+      std::int32_t id = block_start[b];
+      for (std::size_t p = b * kBlock; p < std::min(n_corners, (b + 1) * kBlock); ++p) {
+        const std::int32_t v = corner[p];
+        if (first[static_cast<std::size_t>(v)] != p) continue;
+        old_of_new[static_cast<std::size_t>(id)] = v;
+        new_of_old[static_cast<std::size_t>(v)] = id++;
+      }
+    });
+    std::int32_t* const renumbered = m.F.data();
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_corners, 65536), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t p = r.begin(); p < r.end(); ++p) {
+        renumbered[p] = new_of_old[static_cast<std::size_t>(renumbered[p])];
+      }
+    });
     m.face_keys = std::move(keys);  // internal face i has key face_keys[i]
     m.V.resize(static_cast<Eigen::Index>(old_of_new.size()), 3);
+    prepare_for_writing(m.V.data(), old_of_new.size() * 3 * sizeof(double));
     tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, m.V.rows(), 8192), [&](const tbb::blocked_range<Eigen::Index>& r) {
       for (Eigen::Index v = r.begin(); v < r.end(); ++v) {
         m.V.row(v) = mesh.V.row(old_of_new[static_cast<std::size_t>(v)]) - m.centre_mm.transpose();
       }
     });
   }
-  for (Eigen::Index v = 0; v < m.V.rows(); ++v) m.mesh_radius_mm = std::max(m.mesh_radius_mm, m.V.row(v).norm());
+  m.mesh_radius_mm = tbb::parallel_reduce(
+      tbb::blocked_range<Eigen::Index>(0, m.V.rows(), 8192), 0.0,
+      [&](const tbb::blocked_range<Eigen::Index>& r, double radius) {
+        for (Eigen::Index v = r.begin(); v < r.end(); ++v) radius = std::max(radius, m.V.row(v).norm());
+        return radius;
+      },
+      [](double a, double b) { return std::max(a, b); });
 
   m.kind.resize(static_cast<std::size_t>(m.F.rows()));
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, m.F.rows(), 8192), [&](const tbb::blocked_range<Eigen::Index>& r) {
@@ -710,14 +854,22 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
   });
   m.n_degenerate = std::count_if(m.kind.begin(), m.kind.end(), [](std::uint8_t k) { return k != kRegular; });
   // Blocks about 1.5 triangles wide (measured best between 1 and 3): wide enough for a run of scan points, small enough that
-  // testing every collected triangle stays cheap. A serial sum, so that the value does not
-  // depend on the thread count (results never depend on it; timings would).
+  // testing every collected triangle stays cheap. Fixed blocks summed in order, so that the
+  // value does not depend on the thread count (results never depend on it; timings would).
   {
+    constexpr Eigen::Index kBlock = 65536;
+    const Eigen::Index n_blocks = (n_f + kBlock - 1) / kBlock;
+    std::vector<double> partial(static_cast<std::size_t>(n_blocks), 0.0);
+    tbb::parallel_for(Eigen::Index{0}, n_blocks, [&](Eigen::Index b) {
+      double sum = 0;
+      for (Eigen::Index f = b * kBlock; f < std::min(n_f, (b + 1) * kBlock); ++f) {
+        for (int k = 0; k < 3; ++k) sum += (m.V.row(m.F(f, k)) - m.V.row(m.F(f, (k + 1) % 3))).norm();
+      }
+      partial[static_cast<std::size_t>(b)] = sum;
+    });
     double edge_sum_mm = 0;
-    for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
-      for (int k = 0; k < 3; ++k) edge_sum_mm += (m.V.row(m.F(f, k)) - m.V.row(m.F(f, (k + 1) % 3))).norm();
-    }
-    m.block_extent_mm = 1.5 * edge_sum_mm / static_cast<double>(3 * m.F.rows());
+    for (const double p : partial) edge_sum_mm += p;
+    m.block_extent_mm = 1.5 * edge_sum_mm / static_cast<double>(3 * n_f);
   }
 
   // Default device configuration: "threads=N" would install a process-wide tbb::global_control.
@@ -775,20 +927,38 @@ bool SurfaceIndex::is_closed() const {
   return impl_->sign.is_closed;
 }
 
+bool SurfaceIndex::is_inward() const {
+  std::call_once(impl_->sign_once, [this] { impl_->prepare_signs(); });
+  return impl_->sign.is_closed && impl_->sign.signed_volume_mm3 < 0;
+}
+
 ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, const ClosestQueryOptions& options) const {
   const Impl& m = *impl_;
   const Eigen::Index n_q = queries.rows();
-  if (options.signed_distance) std::call_once(impl_->sign_once, [this] { impl_->prepare_signs(); });
+  // The edge analysis also gives the adjacency that descend() walks.
+  std::call_once(impl_->sign_once, [this] { impl_->prepare_signs(); });
 
   ClosestPoints out;
+  // Every output entry is written once, in scattered order: fresh pages are prepared first
+  // (osteon/core/memory.h).
+  const auto n_rows = static_cast<std::size_t>(n_q);
   out.distance_mm.resize(n_q);
+  prepare_for_writing(out.distance_mm.data(), n_rows * sizeof(double));
   out.face.resize(n_q);
-  out.feature.resize(static_cast<std::size_t>(n_q));
-  if (options.barycentrics) out.barycentric.resize(n_q, 3);
-  if (options.closest_points) out.closest_mm.resize(n_q, 3);
+  prepare_for_writing(out.face.data(), n_rows * sizeof(std::int32_t));
+  resize_prepared(out.feature, n_rows);
+  if (options.barycentrics) {
+    out.barycentric.resize(n_q, 3);
+    prepare_for_writing(out.barycentric.data(), 3 * n_rows * sizeof(double));
+  }
+  if (options.closest_points) {
+    out.closest_mm.resize(n_q, 3);
+    prepare_for_writing(out.closest_mm.data(), 3 * n_rows * sizeof(double));
+  }
   if (options.signed_distance) {
     out.signed_distance_mm.resize(n_q);
-    out.sign_status.resize(static_cast<std::size_t>(n_q));
+    prepare_for_writing(out.signed_distance_mm.data(), n_rows * sizeof(double));
+    resize_prepared(out.sign_status, n_rows);
   }
   if (n_q == 0) return out;
 
@@ -825,12 +995,13 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
 
   // Morton (Z-order) sort: consecutive queries are neighbours in space, so the BVH path and the
   // triangles stay in cache, and the previous query's closest face is an excellent first guess.
-  std::vector<std::uint64_t> order(static_cast<std::size_t>(n_q));
+  std::vector<std::uint64_t> order;
+  resize_prepared(order, n_rows);
   const MortonKeys morton(n_q, extent.lo, extent.hi);
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_q, 16384), [&](const tbb::blocked_range<Eigen::Index>& r) {
     for (Eigen::Index i = r.begin(); i < r.end(); ++i) order[static_cast<std::size_t>(i)] = morton.key(queries.row(i), i);
   });
-  tbb::parallel_sort(order.begin(), order.end());
+  detail::radix_sort(order, morton.index_bits());  // keys were made in query order
 
   // Chunks of consecutive sorted queries, each gathered into a small buffer (independent random
   // reads, which the CPU overlaps) and answered in curve order, then scattered to the outputs.
@@ -844,10 +1015,10 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
     std::vector<Vec3> q(kChunk);
     std::vector<Best> answers(kChunk);
     std::vector<Eigen::Index> row(kChunk);
+    std::vector<Offered> offered(kChunk);
     Patch patch;
     patch.geometry = &m.geom;
     patch.triangles.reserve(256);
-    std::array<double, kMaxBlock> upper_sq{};
     std::int64_t local_undefined = 0;
     for (std::size_t chunk = r.begin(); chunk < r.end(); ++chunk) {
       const std::size_t first = chunk * kChunk;
@@ -855,83 +1026,71 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
       for (std::size_t j = 0; j < n; ++j) {
         row[j] = morton.index(order[first + j]);
         q[j] = Vec3(queries.row(row[j])) - m.centre_mm;
-        answers[j] = Best{};
       }
-      // The last answer's face: any surface point bounds a distance from above, and a
-      // neighbour's closest face is usually the answer or next to it.
-      std::int32_t warm_face = -1;
-      auto warm_start = [&](std::size_t j) {
-        if (warm_face >= 0) {
-          offer(answers[j], q[j], load_triangle(m.V, m.F, m.kind, warm_face), warm_face,
-                m.geom.original_face[static_cast<std::size_t>(warm_face)]);
-        }
-        return answers[j].dist_sq;
-      };
-      // After a jump of the query curve the warm face is far off; the faces next to the query
-      // along the face curve are usually a few triangles away. Their vertices (surface points)
-      // give a bound without the exact test.
-      auto curve_start = [&](std::size_t j, Vec3& anchor) {
-        const std::uint64_t key = m.face_morton->key(q[j] + m.centre_mm, 0);
-        const auto at = static_cast<std::ptrdiff_t>(std::lower_bound(m.face_keys.begin(), m.face_keys.end(), key) -
-                                                    m.face_keys.begin());
-        const auto n_f = static_cast<std::ptrdiff_t>(m.face_keys.size());
-        double best_sq = std::numeric_limits<double>::infinity();
-        for (std::ptrdiff_t f = std::max<std::ptrdiff_t>(0, at - 4); f < std::min(n_f, at + 4); ++f) {
-          const Vec3 v = m.V.row(m.F(f, 0));
-          const double d_sq = (q[j] - v).squaredNorm();
-          if (d_sq < best_sq) {
-            best_sq = d_sq;
-            anchor = v;
-          }
-        }
-        return best_sq;
-      };
-      // An upper bound on a distance from a surface point p, as a squared bound with slack for
-      // the rounding of p and of the norm (a bound must never be below the true distance).
-      auto bound_sq = [](const Vec3& query, const Vec3& p) {
-        const double d = (query - p).norm() * (1 + 1e-9) + 1e-12;
-        return d * d;
-      };
+      // Every query first gets a real candidate: the previous answer's face (after a jump of
+      // the query curve, the nearest of the faces next to it on the face curve), improved by
+      // descend(). Its distance is a tight bound, which keeps the BVH searches below small.
       const double block_extent_sq = m.block_extent_mm * m.block_extent_mm;
-      std::size_t s = 0;
-      while (s < n) {
-        // The block's anchor: a surface point near its first member (the closest point on the
-        // warm face, or a vertex found along the face curve). Every member's distance is at
-        // most its distance to the anchor, a bound that costs no triangle test.
-        Vec3 anchor = Vec3::Zero();
-        double first_sq = warm_start(s);
-        if (answers[s].face >= 0) anchor = answers[s].hit.point;
-        if (!(first_sq <= block_extent_sq)) {
-          Vec3 vertex;
-          const double curve_sq = curve_start(s, vertex);
-          if (curve_sq < first_sq) {
-            first_sq = bound_sq(q[s], vertex);
-            anchor = vertex;
-            answers[s] = Best{};
-            answers[s].dist_sq = first_sq;  // a bound only: no face yet
+      std::int32_t warm_face = -1;
+      auto seed = [&](std::size_t j) {
+        Best& b = answers[j];
+        b = Best{};
+        Offered& o = offered[j];
+        o.n = 0;
+        if (warm_face >= 0) {
+          offer(b, q[j], load_triangle(m.V, m.F, m.kind, warm_face), warm_face,
+                m.geom.original_face[static_cast<std::size_t>(warm_face)]);
+          o.add(warm_face);
+        }
+        if (!(b.dist_sq <= block_extent_sq)) {
+          const std::uint64_t key = m.face_morton->key(q[j] + m.centre_mm, 0);
+          const auto at = static_cast<std::ptrdiff_t>(std::lower_bound(m.face_keys.begin(), m.face_keys.end(), key) -
+                                                      m.face_keys.begin());
+          const auto n_f = static_cast<std::ptrdiff_t>(m.face_keys.size());
+          std::int32_t nearest = -1;
+          double nearest_sq = b.dist_sq;
+          for (std::ptrdiff_t f = std::max<std::ptrdiff_t>(0, at - 4); f < std::min(n_f, at + 4); ++f) {
+            const double d_sq = (q[j] - Vec3(m.V.row(m.F(f, 0)))).squaredNorm();
+            if (d_sq < nearest_sq) {
+              nearest_sq = d_sq;
+              nearest = static_cast<std::int32_t>(f);
+            }
+          }
+          if (nearest >= 0) {
+            offer(b, q[j], load_triangle(m.V, m.F, m.kind, nearest), nearest,
+                  m.geom.original_face[static_cast<std::size_t>(nearest)]);
+            o.add(nearest);
           }
         }
+        descend(b, q[j], m.geom, m.sign, o);
+        warm_face = b.face;
+      };
+      std::size_t s = 0;
+      bool seeded = false;  // answers[s] already seeded (it ended the previous block)
+      while (s < n) {
+        if (!seeded) seed(s);
+        seeded = false;
         // Grow a block while its members stay close together and close to the surface.
         Vec3 lo = q[s], hi = q[s];
         std::size_t e = s;
-        if (first_sq <= block_extent_sq) {
-          upper_sq[0] = first_sq;
+        if (answers[s].dist_sq <= block_extent_sq) {
           ++e;
           while (e < n && e - s < kMaxBlock) {
             const Vec3 new_lo = lo.cwiseMin(q[e]), new_hi = hi.cwiseMax(q[e]);
             if ((new_hi - new_lo).squaredNorm() > block_extent_sq) break;
-            const double d_sq = bound_sq(q[e], anchor);
-            if (!(d_sq <= 4 * block_extent_sq)) break;
-            answers[e].dist_sq = d_sq;  // a bound only: no face yet
-            upper_sq[e - s] = d_sq;
+            seed(e);
+            if (!(answers[e].dist_sq <= block_extent_sq)) {
+              seeded = true;
+              break;
+            }
             lo = new_lo;
             hi = new_hi;
             ++e;
           }
         }
         if (e == s) {
-          // A lone point (far from the surface, or after a jump of the curve): a single query
-          // whose radius shrinks as candidates improve.
+          // A lone point (far from the surface): a single query whose radius shrinks as
+          // candidates improve.
           ShrinkingQuery single;
           single.geometry = &m.geom;
           single.q = q[s];
@@ -950,10 +1109,13 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
           answers[s] = single.best;
           e = s + 1;
         } else {
+          // Every triangle that can beat or tie member j's candidate meets B(q_j, D_j), D_j its
+          // distance (computed in double like every other, see kRadiusRel); the block's ball
+          // holds all of these balls.
           const Vec3 centre = 0.5 * (lo + hi);
           double radius_mm = 0;
           for (std::size_t j = s; j < e; ++j) {
-            radius_mm = std::max(radius_mm, (q[j] - centre).norm() + std::sqrt(upper_sq[j - s]));
+            radius_mm = std::max(radius_mm, (q[j] - centre).norm() + std::sqrt(answers[j].dist_sq));
           }
           // The factor covers the rounding of the line above: every member's ball is inside.
           radius_mm *= 1 + 1e-9;
@@ -969,23 +1131,10 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
           RTCPointQueryContext context;
           rtcInitPointQueryContext(&context);
           rtcPointQuery(m.scene.scene, &query, &context, collect_callback, &patch);
-          // Members are neighbours: the previous member's closest triangle, offered first, is
-          // usually the answer or next to it, so the box test then rejects nearly all others.
-          const std::size_t n_t = patch.triangles.size();
-          std::size_t previous = n_t;
           for (std::size_t j = s; j < e; ++j) {
-            if (previous < n_t) {
-              const PatchTriangle& pt = patch.triangles[previous];
-              offer(answers[j], q[j], pt.t, pt.face, pt.original);
+            for (const PatchTriangle& pt : patch.triangles) {
+              if (!offered[j].has(pt.face)) offer(answers[j], q[j], pt.t, pt.face, pt.original);
             }
-            std::size_t chosen = previous;
-            for (std::size_t k = 0; k < n_t; ++k) {
-              if (k == previous) continue;
-              const PatchTriangle& pt = patch.triangles[k];
-              if (offer(answers[j], q[j], pt.t, pt.face, pt.original)) chosen = k;
-            }
-            if (answers[j].face != (chosen < n_t ? patch.triangles[chosen].face : -2)) chosen = n_t;
-            previous = chosen;
           }
         }
         for (std::size_t j = s; j < e; ++j) {
@@ -995,7 +1144,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
                                   std::to_string(row[j]));
           }
         }
-        warm_face = answers[e - 1].face;
+        if (!seeded) warm_face = answers[e - 1].face;
         s = e;
       }
 

@@ -110,6 +110,35 @@ TEST(PointToSurface, ClosedMeshStatisticsAreThoseOfTheDistances) {
   EXPECT_EQ(again.timings.index_build_s, 0);
 }
 
+TEST(PointToSurface, InwardOrientedMeshKeepsPositiveOutside) {
+  // Every face flipped: the faces point into the sphere. Signs are taken relative to the
+  // enclosed volume, so they equal the outward mesh's, with a diagnostic.
+  const TriMesh outward = sim::make_icosphere(10, 4);
+  TriMesh inward = outward;
+  inward.F.col(1).swap(inward.F.col(2));
+  const Points3 P = sphere_scan(5000, 4);
+  const PointToSurfaceResult a = point_to_surface(P, outward);
+  const PointToSurfaceResult b = point_to_surface(P, inward);
+  EXPECT_FALSE(SurfaceIndex(outward).is_inward());
+  EXPECT_TRUE(SurfaceIndex(inward).is_inward());
+  ASSERT_TRUE(b.signed_computed);
+  // Equal up to rounding: the flipped corner order changes the internal vertex numbering, and
+  // with it the canonical order of each triangle's arithmetic.
+  ASSERT_EQ(b.signed_distance_mm.size(), P.rows());
+  for (Eigen::Index i = 0; i < P.rows(); ++i) {
+    EXPECT_NEAR(b.distance_mm[i], a.distance_mm[i], 1e-12) << i;
+    EXPECT_NEAR(b.signed_distance_mm[i], a.signed_distance_mm[i], 1e-12) << i;
+  }
+  EXPECT_EQ(b.n_sign_undefined, 0);
+  EXPECT_GT(*b.statistics.mean_signed_mm, 0.02);  // the far points are outside
+  EXPECT_FALSE(has_diagnostic(a, "distance.inward_orientation"));
+  const Diagnostic* d = find_diagnostic(b, "distance.inward_orientation");
+  ASSERT_NE(d, nullptr);
+  EXPECT_NE(d->message.find("point into"), std::string::npos);
+  // An open mesh has no enclosed volume: never "inward".
+  EXPECT_FALSE(SurfaceIndex(plane_grid(4, 1.0)).is_inward());
+}
+
 TEST(PointToSurface, CutOffIsReportedNotSilent) {
   const Points3 P = sphere_scan(10000, 3);
   PointToSurfaceOptions options;

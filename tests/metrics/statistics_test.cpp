@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
+#include <vector>
 
 namespace osteon::metrics {
 namespace {
@@ -134,6 +136,78 @@ TEST(DistanceStatistics, WeightedHistogramSumsToOne) {
   EXPECT_NEAR(fraction, 1.0, 1e-12);
   EXPECT_DOUBLE_EQ(s.histogram.edges_mm.back(), s.summary.max);  // the max lands in the last bin
   EXPECT_DOUBLE_EQ(s.summary.mean, (w.array() * d.array()).sum() / w.sum());
+}
+
+void expect_same(const DistanceStatistics& a, const DistanceStatistics& b) {
+  const ValueSummary &x = a.summary, &y = b.summary;
+  EXPECT_EQ(x.count, y.count);
+  for (auto [u, v] : {std::pair{x.min, y.min}, {x.max, y.max}, {x.mean, y.mean}, {x.sd, y.sd}, {x.rms, y.rms},
+                      {x.p05, y.p05}, {x.p25, y.p25}, {x.median, y.median}, {x.p75, y.p75}, {x.p90, y.p90},
+                      {x.p95, y.p95}, {x.p99, y.p99}}) {
+    EXPECT_EQ(u, v);
+  }
+  EXPECT_EQ(a.mean_signed_mm, b.mean_signed_mm);
+  EXPECT_EQ(a.sd_signed_mm, b.sd_signed_mm);
+  EXPECT_EQ(a.n_signed, b.n_signed);
+  EXPECT_EQ(a.n_excluded, b.n_excluded);
+  EXPECT_EQ(a.excluded_weight_fraction, b.excluded_weight_fraction);
+  EXPECT_EQ(a.share_within, b.share_within);
+  EXPECT_EQ(a.histogram.edges_mm, b.histogram.edges_mm);
+  EXPECT_EQ(a.histogram.counts, b.histogram.counts);
+  EXPECT_EQ(a.histogram.weight_fractions, b.histogram.weight_fractions);
+}
+
+TEST(DistanceStatistics, UnitWeightFastPathEqualsWeightedPath) {
+  // No weights, or weights of 0 and 1, take the radix-sort path; weights of 0 and 2 the general
+  // one. Doubling every weight changes no statistic in exact arithmetic, and here not in any
+  // bit either (positions (2k + 1)/(2n), sums scaled by 2). Values on a coarse grid tie often;
+  // zeros, far outliers and a cut-off included.
+  const Eigen::Index n = 200000;
+  Eigen::VectorXd d(n), s(n), ones(n), twos(n), mask1(n), mask2(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Rng rng = rng_for(17, static_cast<std::uint64_t>(i));
+    d[i] = std::round(std::abs(rng.normal()) * 0.03 * 1e4) * 1e-4;
+    if (i % 211 == 0) d[i] = rng.uniform(1, 10);
+    if (i % 97 == 0) d[i] = 0;
+    s[i] = (i % 389 == 0) ? std::numeric_limits<double>::quiet_NaN() : (rng.uniform(0, 1) < 0.5 ? -d[i] : d[i]);
+    ones[i] = 1;
+    twos[i] = 2;
+    const bool keep = i % 7 != 3;
+    mask1[i] = keep ? 1 : 0;
+    mask2[i] = keep ? 2 : 0;
+  }
+  for (const bool cut : {false, true}) {
+    DistanceStatisticsOptions options;
+    if (cut) options.max_distance_mm = 0.5;
+    options.histogram_bins = 57;
+    const DistanceStatistics general = distance_statistics(d, &s, &twos, options);
+    expect_same(distance_statistics(d, &s, nullptr, options), general);
+    expect_same(distance_statistics(d, &s, &ones, options), general);
+    expect_same(distance_statistics(d, &s, &mask1, options), distance_statistics(d, &s, &mask2, options));
+  }
+  for (double p : {0.0, 1e-7, 0.01, 0.37, 0.5, 0.9, 0.99, 0.999999, 1.0}) {
+    EXPECT_EQ(quantile(d, p), quantile(d, p, &twos)) << p;
+    EXPECT_EQ(quantile(d, p, &mask1), quantile(d, p, &mask2)) << p;
+  }
+  // Against a direct reading of the definition (sorted copy, positions (k + 0.5)/n).
+  std::vector<double> sorted(d.data(), d.data() + n);
+  std::sort(sorted.begin(), sorted.end());
+  const ValueSummary summary = summarize(d);
+  EXPECT_EQ(summary.min, sorted.front());
+  EXPECT_EQ(summary.max, sorted.back());
+  const double h = 0.9 * static_cast<double>(n) - 0.5;  // position 0.9 = (k + 0.5)/n
+  const auto k = static_cast<std::size_t>(std::floor(h));
+  EXPECT_NEAR(summary.p90, sorted[k] + (h - static_cast<double>(k)) * (sorted[k + 1] - sorted[k]), 1e-15);
+}
+
+TEST(Summarize, NegativeZeroAndUnitWeights) {
+  // -0 and +0 compare equal; the result must not depend on which path sorts them.
+  const Eigen::VectorXd x = vec({0.0, -0.0, 1.0, -0.0, 2.0});
+  const Eigen::VectorXd twos = Eigen::VectorXd::Constant(5, 2.0);
+  const ValueSummary a = summarize(x), b = summarize(x, &twos);
+  EXPECT_EQ(std::signbit(a.min), std::signbit(b.min));
+  EXPECT_EQ(a.median, b.median);
+  EXPECT_EQ(a.p25, b.p25);
 }
 
 TEST(DistanceStatistics, RejectsNegativeDistancesAndBadOptions) {

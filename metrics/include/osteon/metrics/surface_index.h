@@ -59,8 +59,9 @@ struct ClosestPoints {
   std::vector<ClosestFeature> feature;  ///< where on `face` the closest point lies
   Barycentrics barycentric;           ///< #Q×3; 0 rows unless ClosestQueryOptions::barycentrics
   Points3 closest_mm;                 ///< #Q×3 closest points [mm]; 0 rows unless requested
-  /// Positive outside, negative inside, 0 on the surface [mm]; |signed| == distance. NaN where
-  /// sign_status != Defined. Empty unless ClosestQueryOptions::signed_distance.
+  /// Positive on the side the faces point to (outside for an outward-oriented closed mesh, see
+  /// SurfaceIndex::is_inward), negative on the other, 0 on the surface [mm]; |signed| ==
+  /// distance. NaN where sign_status != Defined. Empty unless ClosestQueryOptions::signed_distance.
   Eigen::VectorXd signed_distance_mm;
   std::vector<SignStatus> sign_status;  ///< empty unless signed distances were requested
   std::int64_t n_sign_undefined = 0;    ///< entries of sign_status other than Defined
@@ -69,8 +70,8 @@ struct ClosestPoints {
 struct ClosestQueryOptions {
   bool barycentrics = true;     ///< fill ClosestPoints::barycentric
   bool closest_points = true;   ///< fill ClosestPoints::closest_mm
-  /// Fill signed_distance_mm and sign_status. The first signed query prepares the pseudo-normals
-  /// (O(F), done once, thread-safe).
+  /// Fill signed_distance_mm and sign_status. The edge analysis behind the signs (O(F), done
+  /// once, thread-safe) is prepared by the first query of any kind: the search walks it too.
   bool signed_distance = false;
 };
 
@@ -111,6 +112,11 @@ class SurfaceIndex {
   /// from the same edge analysis the signs use (in parallel, once, on the first call). A closed mesh can still have undefined signs near pinched
   /// vertices, inconsistently oriented or zero-area faces (see SignStatus).
   bool is_closed() const;
+  /// Closed (above) with a negative signed volume Σ a·(b×c)/6 over its faces (in double, on the
+  /// recentred vertices): the faces point into the volume they enclose. closest() takes signs
+  /// from the faces' orientation, so on such a mesh they are negative outside; point_to_surface
+  /// flips them back (diagnostic `distance.inward_orientation`). Prepared with is_closed().
+  bool is_inward() const;
 
   std::int64_t n_vertices() const;
   std::int64_t n_faces() const;
