@@ -26,6 +26,15 @@ SurfaceDeviation surface_deviation(const TriMesh& source, const SurfaceIndex& ta
   if (options.signed_distance) {
     out.signed_distance_mm = std::move(closest.signed_distance_mm);
     out.n_sign_undefined = closest.n_sign_undefined;
+    if (target.is_inward()) {
+      // As in point_to_surface: a closed mesh encloses one volume, so positive stays outside it
+      // even when its faces point in (0 and NaN are left as they are).
+      out.target_inward = true;
+      for (Eigen::Index s = 0; s < out.signed_distance_mm.size(); ++s) {
+        double& v = out.signed_distance_mm[s];
+        if (v != 0 && !std::isnan(v)) v = -v;
+      }
+    }
   }
   const Eigen::VectorXd& d = out.distance_mm;
   for (Eigen::Index s = 0; s < d.size(); ++s) {
@@ -71,9 +80,17 @@ MeshDeviationResult mesh_deviation(const TriMesh& a, const TriMesh& b, const Mes
                                    " of " + std::to_string(side.samples.size()) + " samples (mesh " + target +
                                    " is open or defective near their closest points)"});
   };
+  const auto note_inward = [&](const SurfaceDeviation& side, const char* target) {
+    if (!side.target_inward) return;
+    out.diagnostics.push_back({"deviation.inward_orientation",
+                               std::string("mesh ") + target + "'s faces point into the volume it encloses: signs "
+                                   "taken relative to that volume, positive outside"});
+  };
   if (options.signed_distance) {
     note_sign(out.a_to_b, "a to b", "b");
     note_sign(out.b_to_a, "b to a", "a");
+    note_inward(out.a_to_b, "b");
+    note_inward(out.b_to_a, "a");
   }
   return out;
 }

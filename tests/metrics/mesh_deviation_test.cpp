@@ -4,6 +4,8 @@
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
+
+#include <algorithm>
 #include <tbb/global_control.h>
 
 #include <cmath>
@@ -55,6 +57,32 @@ TEST(MeshDeviation, ConcentricIcospheresDeviateByTheRadiusDifferenceWithinTheCho
   // sag adds to d both ways, so both means exceed d.
   EXPECT_GT(res.a_to_b.statistics.summary.mean, d);
   EXPECT_GT(res.b_to_a.statistics.summary.mean, d);
+}
+
+TEST(MeshDeviation, InwardOrientedMeshKeepsPositiveOutside) {
+  // b with every face flipped encloses the same volume: signs must not change (they are taken
+  // relative to the volume), and the flip is reported.
+  const TriMesh a = sim::make_icosphere(10, 3);
+  const TriMesh b = sim::make_icosphere(10.5, 4);
+  TriMesh b_inward = b;
+  b_inward.F.col(1).swap(b_inward.F.col(2));
+  MeshDeviationOptions o;
+  o.sampling.sample_spacing_mm = 0.5;
+  o.signed_distance = true;
+  const MeshDeviationResult outward = mesh_deviation(a, b, o);
+  const MeshDeviationResult inward = mesh_deviation(a, b_inward, o);
+  EXPECT_FALSE(outward.a_to_b.target_inward);
+  EXPECT_TRUE(inward.a_to_b.target_inward);
+  EXPECT_FALSE(inward.b_to_a.target_inward);  // a itself is outward
+  ASSERT_EQ(inward.a_to_b.signed_distance_mm.size(), outward.a_to_b.signed_distance_mm.size());
+  EXPECT_LT(inward.a_to_b.signed_distance_mm.maxCoeff(), 0);  // a lies inside b
+  for (Eigen::Index s = 0; s < outward.a_to_b.signed_distance_mm.size(); ++s) {
+    EXPECT_NEAR(inward.a_to_b.signed_distance_mm[s], outward.a_to_b.signed_distance_mm[s], 1e-12) << s;
+  }
+  const bool reported = std::any_of(inward.diagnostics.begin(), inward.diagnostics.end(),
+                                    [](const Diagnostic& d) { return d.code == "deviation.inward_orientation"; });
+  EXPECT_TRUE(reported);
+  EXPECT_TRUE(outward.diagnostics.empty());
 }
 
 TEST(MeshDeviation, IdenticalMeshesGiveZero) {

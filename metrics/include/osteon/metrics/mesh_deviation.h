@@ -52,6 +52,9 @@ struct SurfaceDeviation {
   /// MeshDeviationOptions::signed_distance.
   Eigen::VectorXd signed_distance_mm;
   std::int64_t n_sign_undefined = 0;
+  /// The target is closed with its faces pointing inward (SurfaceIndex::is_inward): signs were
+  /// flipped so that positive stays outside the volume it encloses.
+  bool target_inward = false;
   FaceIndices closest_face;              ///< #S closest face of the target (lowest on ties)
   Eigen::VectorXd vertex_distance_mm;    ///< #V of the source: d at each vertex, NaN if unreferenced
   Eigen::VectorXd face_max_distance_mm;  ///< #F of the source: max of d over the face's nodes
@@ -70,7 +73,7 @@ struct MeshDeviationResult {
   /// W the included weight of each side (the areas, without a cut-off) [mm].
   double mean_mm = 0;
   double rms_mm = 0;
-  Diagnostics diagnostics;  ///< e.g. "deviation.sign_undefined"
+  Diagnostics diagnostics;  ///< e.g. "deviation.sign_undefined", "deviation.inward_orientation"
 };
 
 /// One direction: samples of `source` against an index of the target.
