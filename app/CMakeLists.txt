@@ -6,6 +6,7 @@ add_executable(osteon
   main.cpp
   cli_common.cpp
   json_fields.cpp
+  cmd_clean.cpp
   cmd_convert.cpp
   cmd_deviation.cpp
   cmd_distance.cpp
@@ -17,5 +18,6 @@ target_link_libraries(osteon PRIVATE
   osteon_options osteon_warnings
   osteon::core
   osteon::metrics
+  osteon::recon
   osteon::sim
   CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)

@@ -14,6 +14,7 @@ class App;
 
 namespace osteon::cli {
 
+void add_clean(CLI::App& app);
 void add_convert(CLI::App& app);
 void add_deviation(CLI::App& app);
 void add_distance(CLI::App& app);

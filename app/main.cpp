@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   osteon::cli::add_scan_sim(app);
   osteon::cli::add_measure(app);
   osteon::cli::add_deviation(app);
+  osteon::cli::add_clean(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
