@@ -421,6 +421,7 @@ CleanResult clean_scan(const PointCloud& cloud, const CleanOptions& o) {
       if (h_of(k) <= o.foot_height_mm) state[k] = 1;
     const std::int64_t max_blob_points =
         static_cast<std::int64_t>(std::floor(o.max_blob_fraction * static_cast<double>(m)));
+    std::int64_t n_small_feet = 0, largest_small_foot = 0;  // for the diagnostic below
     for (std::uint32_t first = 0; first < m; ++first) {
       if (state[first] != 1) continue;
       // The foot: foot points connected within growth_radius_mm.
@@ -437,6 +438,8 @@ CleanResult clean_scan(const PointCloud& cloud, const CleanOptions& o) {
       }
       if (static_cast<std::int64_t>(foot.size()) < o.min_foot_points) {
         for (std::uint32_t k : foot) state[k] = 0;  // stray points near the slab: left to the clusters
+        ++n_small_feet;
+        largest_small_foot = std::max(largest_small_foot, static_cast<std::int64_t>(foot.size()));
         continue;
       }
       std::vector<std::uint32_t> blob = foot;
@@ -471,6 +474,15 @@ CleanResult clean_scan(const PointCloud& cloud, const CleanOptions& o) {
     }
     for (std::uint32_t k = 0; k < m; ++k)
       if (state[k] == 3) remove(index.row(k), CleanRule::Plasticine);
+    // Not silent: on a sparse scan every foot can fall under min_foot_points, and plasticine
+    // that touches the bone then stays (only the clusters can still remove detached blobs).
+    if (r.blobs.empty() && n_small_feet > 0) {
+      r.diagnostics.push_back(
+          {"recon.clean.no_plasticine_foot",
+           "no plasticine foot had min_foot_points " + std::to_string(o.min_foot_points) + " points (" +
+               std::to_string(n_small_feet) + " candidate feet, the largest " + std::to_string(largest_small_foot) +
+               "): plasticine touching the bone, if any, was kept; lower min_foot_points for a sparse scan"});
+    }
   }
   r.plasticine_s = seconds_since(t);
 

@@ -228,6 +228,19 @@ TEST_F(CliClean, CropBoxAndFloatOutput) {
   EXPECT_EQ(read_point_cloud(out).n_points(), j["points"]["kept"].get<std::int64_t>());
 }
 
+// The sparse pass with the default foot size grows no plasticine: that must be said, not silent.
+TEST_F(CliClean, NoQualifyingFootIsReported) {
+  const nlohmann::json j = clean("default_foot", " --growth-radius-mm 2.5 --cluster-tolerance-mm 2.5");
+  EXPECT_EQ(j["blobs"].size(), 0u);
+  bool reported = false;
+  for (const auto& d : j["diagnostics"]) reported = reported || d["code"] == "recon.clean.no_plasticine_foot";
+  EXPECT_TRUE(reported) << j["diagnostics"].dump();
+  // With the foot size scaled to the spacing, blobs grow and nothing is reported.
+  const nlohmann::json scaled = clean("scaled_foot");
+  EXPECT_GT(scaled["blobs"].size(), 0u);
+  for (const auto& d : scaled["diagnostics"]) EXPECT_NE(d["code"], "recon.clean.no_plasticine_foot");
+}
+
 TEST_F(CliClean, HumanSummary) {
   const auto r = run_osteon("clean " + shell_quote(scan_path_) + " --out " +
                             shell_quote(dir_->file("human.ply")) + kCoarseRadii);
