@@ -72,14 +72,7 @@ nlohmann::ordered_json side_json(const metrics::SurfaceDeviation& d, bool signed
   j["samples"] = d.samples.size();
   j["max_subedge_mm"] = d.samples.max_subedge_mm;
   j["covering_radius_mm"] = d.samples.covering_radius_mm;
-  j["mean_mm"] = s.mean;
-  j["rms_mm"] = s.rms;
-  j["sd_mm"] = s.sd;
-  j["min_mm"] = s.min;
-  j["median_mm"] = s.median;
-  j["p90_mm"] = s.p90;
-  j["p95_mm"] = s.p95;
-  j["p99_mm"] = s.p99;
+  add_distance_summary_mm(j, s);
   // Over every sample, zero-weight ones (on zero-area faces) included, unlike the summary.
   j["max_mm"] = d.max_mm;
   j["max_upper_bound_mm"] = d.max_upper_bound_mm;

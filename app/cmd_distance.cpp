@@ -198,14 +198,7 @@ nlohmann::ordered_json reverse_json(const ReverseDirection& rev, const metrics::
   j["covering_radius_mm"] = r.samples.covering_radius_mm;
   j["area_mm2"] = r.area_mm2;
   nlohmann::ordered_json d;
-  d["mean_mm"] = s.mean;
-  d["rms_mm"] = s.rms;
-  d["sd_mm"] = s.sd;
-  d["min_mm"] = s.min;
-  d["median_mm"] = s.median;
-  d["p90_mm"] = s.p90;
-  d["p95_mm"] = s.p95;
-  d["p99_mm"] = s.p99;
+  add_distance_summary_mm(d, s);
   d["max_mm"] = r.max_mm;
   d["max_upper_bound_mm"] = r.max_upper_bound_mm;
   d["farthest_sample_mm"] =
@@ -354,14 +347,7 @@ void run_distance(const DistanceCommand& c) {
   j["unit"] = "mm";
   j["signed"] = r.signed_computed;
   j["count"] = s.count;
-  j["mean_mm"] = s.mean;
-  j["rms_mm"] = s.rms;
-  j["sd_mm"] = s.sd;
-  j["min_mm"] = s.min;
-  j["median_mm"] = s.median;
-  j["p90_mm"] = s.p90;
-  j["p95_mm"] = s.p95;
-  j["p99_mm"] = s.p99;
+  add_distance_summary_mm(j, s);
   j["max_mm"] = s.max;
   j["mean_signed_mm"] = number(st.mean_signed_mm);
   j["sd_signed_mm"] = number(st.sd_signed_mm);

@@ -54,4 +54,15 @@ nlohmann::ordered_json summary_json(const metrics::ValueSummary& s) {
   return j;
 }
 
+void add_distance_summary_mm(nlohmann::ordered_json& j, const metrics::ValueSummary& s) {
+  j["mean_mm"] = s.mean;
+  j["rms_mm"] = s.rms;
+  j["sd_mm"] = s.sd;
+  j["min_mm"] = s.min;
+  j["median_mm"] = s.median;
+  j["p90_mm"] = s.p90;
+  j["p95_mm"] = s.p95;
+  j["p99_mm"] = s.p99;
+}
+
 }  // namespace osteon::cli

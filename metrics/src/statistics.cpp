@@ -1,5 +1,7 @@
 #include "osteon/metrics/statistics.h"
 
+#include "detail/neumaier_sum.h"
+
 #include "osteon/core/error.h"
 #include "osteon/core/memory.h"
 #include "radix_sort.h"
@@ -18,19 +20,8 @@
 namespace osteon::metrics {
 namespace {
 
-// Neumaier's compensated sum: index-order summation whose error does not grow with n.
-class CompensatedSum {
- public:
-  void add(double x) {
-    const double t = sum_ + x;
-    compensation_ += (std::abs(sum_) >= std::abs(x)) ? (sum_ - t) + x : (x - t) + sum_;
-    sum_ = t;
-  }
-  double value() const { return sum_ + compensation_; }
-
- private:
-  double sum_ = 0, compensation_ = 0;
-};
+// Index-order compensated sums: error independent of n, result independent of thread count.
+using CompensatedSum = detail::NeumaierSum;
 
 void check_sample(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights,
                   const char* what) {

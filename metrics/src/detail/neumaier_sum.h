@@ -1,5 +1,5 @@
-// Neumaier's compensated summation for the measurement code (mass properties, curvature
-// integrals). Private to osteon_metrics.
+// Neumaier's compensated summation for osteon_metrics (statistics, mass properties, curvature
+// integrals, coverage areas). Private to osteon_metrics.
 //
 // Why: a bone has 10^5-10^6 triangles; plain index-order summation of their areas or
 // divergence terms loses about log2(n) bits, compensation keeps the error at one rounding
