@@ -11,6 +11,7 @@ osteon_add_library(recon
   SOURCES
     src/align.cpp
     src/clean.cpp
+    src/icp.cpp
     src/detail/kd_tree.cpp
     src/detail/pcl_plane.cpp
   PUBLIC_DEPS osteon::core

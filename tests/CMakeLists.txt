@@ -61,6 +61,7 @@ osteon_add_test_executable(osteon_recon_tests
   SOURCES
     recon/align_test.cpp
     recon/clean_test.cpp
+    recon/icp_test.cpp
   DEPS osteon::recon osteon::sim osteon::core)
 
 # Public headers stay light (STYLE.md B12).

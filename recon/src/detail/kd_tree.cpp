@@ -73,6 +73,29 @@ void RadiusIndex::within(const Eigen::Vector3d& q, double radius_mm, std::vector
   impl_->tree->findNeighbors(collector, query, nanoflann::SearchParams(32, 0, false));
 }
 
+bool RadiusIndex::nearest(const Eigen::Vector3d& q, std::uint32_t& position, double& distance_sq) const {
+  if (impl_->rows.empty()) return false;
+  nanoflann::KNNResultSet<double, std::uint32_t, std::size_t> result(1);
+  result.init(&position, &distance_sq);
+  const double query[3] = {q.x(), q.y(), q.z()};
+  impl_->tree->findNeighbors(result, query, nanoflann::SearchParams(32, 0, false));
+  return result.size() == 1;
+}
+
+void RadiusIndex::nearest_k(const Eigen::Vector3d& q, std::size_t k, std::vector<std::uint32_t>& positions,
+                            std::vector<double>& distances_sq) const {
+  k = std::min(k, impl_->rows.size());
+  positions.resize(k);
+  distances_sq.resize(k);
+  if (k == 0) return;
+  nanoflann::KNNResultSet<double, std::uint32_t, std::size_t> result(k);
+  result.init(positions.data(), distances_sq.data());
+  const double query[3] = {q.x(), q.y(), q.z()};
+  impl_->tree->findNeighbors(result, query, nanoflann::SearchParams(32, 0, false));
+  positions.resize(result.size());
+  distances_sq.resize(result.size());
+}
+
 std::size_t RadiusIndex::size() const { return impl_->rows.size(); }
 std::int64_t RadiusIndex::row(std::uint32_t position) const { return impl_->rows[position]; }
 

@@ -22,6 +22,16 @@ class RadiusIndex {
   /// ball, in the tree's (deterministic) order. Thread-safe.
   void within(const Eigen::Vector3d& q, double radius_mm, std::vector<std::uint32_t>& found) const;
 
+  /// The indexed point nearest to q (position into `rows`) and its squared distance [mm^2];
+  /// false when the index is empty. Ties go to the point the tree visits first
+  /// (deterministic). Thread-safe.
+  bool nearest(const Eigen::Vector3d& q, std::uint32_t& position, double& distance_sq) const;
+
+  /// The k indexed points nearest to q (positions into `rows`, nearest first) with their squared
+  /// distances [mm^2]; fewer when the index holds fewer. Thread-safe.
+  void nearest_k(const Eigen::Vector3d& q, std::size_t k, std::vector<std::uint32_t>& positions,
+                 std::vector<double>& distances_sq) const;
+
   std::size_t size() const;
   std::int64_t row(std::uint32_t position) const;
 
