@@ -111,17 +111,19 @@ class Matcher {
       double d_sq = 0;
       if (!index_.nearest(p, position, d_sq) || !(d_sq <= max_sq)) continue;
       const Eigen::Index j = static_cast<Eigen::Index>(position);
-      const Eigen::Vector3d n = fixed_N_.row(j).transpose();
-      if (use_normals) {
-        const Eigen::Vector3d m = T.linear() * Eigen::Vector3d(moving_N_.row(i).transpose());
-        if (m.dot(n) < cos_max_) continue;
-      }
+      Eigen::Vector3d n = fixed_N_.row(j).transpose();
+      Eigen::Vector3d m = Eigen::Vector3d::Zero();
+      const bool have_moving_normal = moving_N_.rows() > 0;
+      if (have_moving_normal) m = T.linear() * Eigen::Vector3d(moving_N_.row(i).transpose());
+      if (use_normals && m.dot(n) < cos_max_) continue;
       const Eigen::Vector3d q = fixed_.P.row(j).transpose();
-      const double r = (p - q).dot(n);
-      if (tangential_gate_mm_ > 0 && d_sq - r * r > tangential_gate_mm_ * tangential_gate_mm_) continue;
+      const double r_fixed = (p - q).dot(n);
+      if (tangential_gate_mm_ > 0 && d_sq - r_fixed * r_fixed > tangential_gate_mm_ * tangential_gate_mm_) continue;
+      // The normals agree within the gate (or were not compared), so their sum is not small.
+      if (o_.symmetric_normals && have_moving_normal && m.dot(n) > 0) n = (n + m).normalized();
       out.p.push_back(p);
       out.n.push_back(n);
-      out.r.push_back(r);
+      out.r.push_back((p - q).dot(n));
     }
     out.n_pairs = static_cast<std::int64_t>(out.r.size());
     out.w.assign(out.r.size(), 1.0);

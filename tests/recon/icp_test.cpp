@@ -128,8 +128,18 @@ TEST(Icp, RefinesANoisyLandmarkPoseBetweenTwoPassesToTheTruth) {
   ASSERT_TRUE(r.converged) << (r.diagnostics.empty() ? "" : r.diagnostics[0].message);
   EXPECT_TRUE(r.diagnostics.empty());
   EXPECT_LT(rot, 0.01);
-  EXPECT_LT(centroid_error, 0.01);
+  EXPECT_LT(centroid_error, 0.005);  // 0.0018 mm with symmetric normals (0.0079 with the fixed normal only)
   EXPECT_LT(trans, 0.025);
+  // The symmetric objective is what removes the fixed side's bias: with the fixed normal alone
+  // the bone lands measurably farther from the truth.
+  IcpOptions fixed_only = o;
+  fixed_only.symmetric_normals = false;
+  const IcpResult one_sided = refine_icp(s.bone[1], s.bone[0], start.fixed_from_moving, fixed_only);
+  ASSERT_TRUE(one_sided.converged);
+  const double one_sided_error = (one_sided.pose * c2 - truth * c2).norm();
+  std::printf("[ icp      ] fixed normal only: translation error at the centroid %.3g mm\n", one_sided_error);
+  EXPECT_LT(one_sided_error, 0.01);
+  EXPECT_LT(centroid_error, 0.5 * one_sided_error);
   // The residual is the scanner's noise (35 um along the beam, two clouds), not a misfit.
   EXPECT_LT(r.rms_mm, 0.1);
   EXPECT_GT(r.overlap_fraction, 0.15);

@@ -44,6 +44,12 @@ struct IcpOptions {
   /// the mesh boundary for the same reason). 0 (default): 2 times the fixed cloud's point
   /// spacing (IcpResult::fixed_spacing_mm); >= 0.
   double max_tangential_distance_mm = 0.0;
+  /// When both clouds have normals, measure each residual along the normalised sum of the two
+  /// normals (the moving one carried by the current pose) instead of the fixed normal alone:
+  /// the symmetric objective of Rusinkiewicz (2019), whose minimum is not pulled by the fixed
+  /// normals' estimation noise. Gates (normal angle, tangential offset) still use the fixed
+  /// normal.
+  bool symmetric_normals = true;
   /// After gating, the worst trim_fraction of the pairs by |residual| are dropped (trimmed
   /// ICP); in [0, 0.9].
   double trim_fraction = 0.0;
