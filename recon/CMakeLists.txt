@@ -11,8 +11,9 @@ osteon_add_library(recon
   SOURCES
     src/align.cpp
     src/clean.cpp
+    src/filter.cpp
     src/icp.cpp
     src/detail/kd_tree.cpp
     src/detail/pcl_plane.cpp
   PUBLIC_DEPS osteon::core
-  PRIVATE_DEPS osteon_recon_pcl nanoflann::nanoflann)
+  PRIVATE_DEPS osteon_recon_pcl nanoflann::nanoflann TBB::tbb)

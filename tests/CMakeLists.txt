@@ -61,8 +61,9 @@ osteon_add_test_executable(osteon_recon_tests
   SOURCES
     recon/align_test.cpp
     recon/clean_test.cpp
+    recon/filter_test.cpp
     recon/icp_test.cpp
-  DEPS osteon::recon osteon::sim osteon::core)
+  DEPS osteon::recon osteon::sim osteon::core TBB::tbb)
 
 # Public headers stay light (STYLE.md B12).
 add_test(NAME header_hygiene
