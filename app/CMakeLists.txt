@@ -6,6 +6,7 @@ add_executable(osteon
   main.cpp
   cli_common.cpp
   json_fields.cpp
+  cmd_align.cpp
   cmd_clean.cpp
   cmd_convert.cpp
   cmd_deviation.cpp

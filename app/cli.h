@@ -5,6 +5,8 @@
 #include "osteon/core/io.h"
 #include "osteon/core/units.h"
 
+#include <Eigen/Geometry>
+
 #include <optional>
 #include <string>
 
@@ -14,6 +16,7 @@ class App;
 
 namespace osteon::cli {
 
+void add_align(CLI::App& app);
 void add_clean(CLI::App& app);
 void add_convert(CLI::App& app);
 void add_deviation(CLI::App& app);
@@ -30,6 +33,13 @@ struct InputOptions {
 void add_input_options(CLI::App& command, InputOptions& options);
 /// ReadOptions from the flags; throws InvalidInput naming the flag on a bad value.
 ReadOptions to_read_options(const InputOptions& options);
+
+/// A 4x4 row-major rigid transform [mm] from SPEC: "FILE" holding 16 numbers (text, any
+/// whitespace or commas) or a JSON 4x4 array, or "FILE#/json/pointer" for a matrix inside a
+/// JSON document (e.g. truth.json#/passes/0/mesh_from_pass, as scan-sim writes them, or
+/// POSE.json#/fixed_from_moving, as align writes them). Throws FileError naming the file (and
+/// `flag`, the option that gave SPEC, when it cannot be opened) for anything but a rigid motion.
+Eigen::Isometry3d read_rigid_transform(const std::string& spec, const std::string& flag = "--transform");
 
 /// Prints a diagnostic as "osteon: warning: ..." on stderr (the CLI is the only place that prints).
 void print_warning(const std::string& message);

@@ -3,8 +3,11 @@
 #include "osteon/core/error.h"
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
+#include <fstream>
 #include <iostream>
+#include <sstream>
 
 #include <sys/resource.h>
 
@@ -31,6 +34,65 @@ ReadOptions to_read_options(const InputOptions& options) {
     }
   }
   return read;
+}
+
+Eigen::Isometry3d read_rigid_transform(const std::string& spec, const std::string& flag) {
+  const std::size_t hash = spec.find('#');
+  const std::string path = spec.substr(0, hash);
+  const std::string pointer = hash == std::string::npos ? "" : spec.substr(hash + 1);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw FileError(path, "", "cannot open the " + flag + " file");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  const std::string text = buffer.str();
+  Eigen::Matrix4d M;
+  const nlohmann::json doc = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (!doc.is_discarded()) {
+    nlohmann::json value;
+    try {
+      value = pointer.empty() ? doc : doc.at(nlohmann::json::json_pointer(pointer));
+    } catch (const nlohmann::json::exception&) {
+      throw FileError(path, "", "has no JSON value at '" + pointer + "' (a JSON pointer such as /passes/0/mesh_from_pass)");
+    }
+    bool ok = value.is_array() && value.size() == 4;
+    for (int r = 0; ok && r < 4; ++r) {
+      ok = value[static_cast<std::size_t>(r)].is_array() && value[static_cast<std::size_t>(r)].size() == 4;
+      for (int c = 0; ok && c < 4; ++c) {
+        const nlohmann::json& x = value[static_cast<std::size_t>(r)][static_cast<std::size_t>(c)];
+        ok = x.is_number();
+        if (ok) M(r, c) = x.get<double>();
+      }
+    }
+    if (!ok) throw FileError(path, pointer.empty() ? "" : pointer, "is not a 4x4 array of numbers (row-major)");
+  } else {
+    if (!pointer.empty()) throw FileError(path, "", "is not JSON, so '#" + pointer + "' cannot select a value in it");
+    std::string numbers = text;
+    for (char& ch : numbers) {
+      if (ch == ',' || ch == ';') ch = ' ';
+    }
+    std::istringstream stream(numbers);
+    int n = 0;
+    double x = 0;
+    while (n < 16 && stream >> x) {
+      M(n / 4, n % 4) = x;
+      ++n;
+    }
+    std::string rest;
+    if (n < 16 || (stream >> rest)) {
+      throw FileError(path, "", "must hold exactly 16 numbers (a 4x4 row-major matrix) or a JSON 4x4 array");
+    }
+  }
+  if (!M.allFinite()) throw FileError(path, pointer, "transform holds a NaN or infinite entry");
+  const Eigen::Matrix3d R = M.topLeftCorner<3, 3>();
+  const double orthogonality = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (M(3, 0) != 0 || M(3, 1) != 0 || M(3, 2) != 0 || M(3, 3) != 1 || orthogonality > 1e-9 || R.determinant() < 0) {
+    throw FileError(path, pointer,
+                    "is not a rigid transform (rotation and translation: last row 0 0 0 1, orthonormal "
+                    "rotation with determinant +1, to 1e-9)");
+  }
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.matrix() = M;
+  return T;
 }
 
 void print_warning(const std::string& message) { std::cerr << "osteon: warning: " << message << '\n'; }

@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   osteon::cli::add_measure(app);
   osteon::cli::add_deviation(app);
   osteon::cli::add_clean(app);
+  osteon::cli::add_align(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

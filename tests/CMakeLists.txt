@@ -49,6 +49,7 @@ add_dependencies(osteon_sim_tests osteon)
 osteon_add_test_executable(osteon_cli_tests
   SOURCES
     app/cli_test.cpp
+    app/cli_align_test.cpp
     app/cli_clean_test.cpp
     app/cli_distance_test.cpp
     app/cli_deviation_test.cpp
