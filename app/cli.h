@@ -7,8 +7,13 @@
 
 #include <Eigen/Geometry>
 
+#include <chrono>
+#include <initializer_list>
 #include <optional>
 #include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
 
 namespace CLI {
 class App;
@@ -47,5 +52,22 @@ void print_warning(const std::string& message);
 /// CPU time of the whole process, all threads [s]: on a shared machine wall time says how long a
 /// user waited, CPU time how much work was done.
 double process_cpu_s();
+
+using Clock = std::chrono::steady_clock;
+/// Wall time since `start` [s].
+double seconds_since(Clock::time_point start);
+
+/// `value` with `decimals` digits after the point ("%.*f"), for the human summaries.
+std::string fixed(double value, int decimals);
+
+/// Whether two paths name the same file: equal strings, the same existing file (hard links,
+/// symlinks), or the same normalised path for files not yet written.
+bool same_file(const std::string& a, const std::string& b);
+
+/// A library message in command-line terms: every `prefixes` entry (e.g. "IcpOptions::")
+/// dropped, and every option field of `flags` ({field, flag}) replaced, as a whole word, by the
+/// flag that sets it.
+std::string in_flag_terms(std::string message, std::initializer_list<std::string_view> prefixes,
+                          const std::vector<std::pair<std::string, std::string>>& flags);
 
 }  // namespace osteon::cli

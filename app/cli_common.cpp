@@ -5,6 +5,8 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -102,6 +104,48 @@ double process_cpu_s() {
   getrusage(RUSAGE_SELF, &usage);
   auto seconds = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
   return seconds(usage.ru_utime) + seconds(usage.ru_stime);
+}
+
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+std::string fixed(double value, int decimals) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", decimals, value);
+  return text;
+}
+
+bool same_file(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  if (a == b) return true;
+  if (std::filesystem::exists(a, ec) && std::filesystem::exists(b, ec)) return std::filesystem::equivalent(a, b, ec);
+  return std::filesystem::weakly_canonical(a, ec) == std::filesystem::weakly_canonical(b, ec);
+}
+
+namespace {
+bool is_word_char(char c) {
+  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_';
+}
+}  // namespace
+
+std::string in_flag_terms(std::string message, std::initializer_list<std::string_view> prefixes,
+                          const std::vector<std::pair<std::string, std::string>>& flags) {
+  for (const std::string_view prefix : prefixes) {
+    for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
+  }
+  for (const auto& [field, flag] : flags) {
+    std::size_t at = 0;
+    while ((at = message.find(field, at)) != std::string::npos) {
+      const std::size_t end = at + field.size();
+      if ((at == 0 || !is_word_char(message[at - 1])) &&
+          (end >= message.size() || !is_word_char(message[end]))) {
+        message.replace(at, field.size(), flag);
+        at += flag.size();
+      } else {
+        at = end;
+      }
+    }
+  }
+  return message;
 }
 
 }  // namespace osteon::cli

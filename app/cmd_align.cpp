@@ -10,7 +10,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -31,7 +30,6 @@
 namespace osteon::cli {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kRadPerDeg = kPi / 180.0;
 
@@ -60,53 +58,16 @@ const std::vector<std::pair<std::string, std::string>>& flag_names() {
   return names;
 }
 
-bool is_word_char(char c) {
-  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_';
-}
-
 // The library's message with "IcpOptions::" and "recon::refine_icp: " dropped and every option
 // that has a flag replaced, as a whole word, by its flag.
-std::string in_flag_terms(std::string message) {
-  for (const std::string prefix : {"IcpOptions::", "recon::refine_icp: "}) {
-    for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
-  }
-  for (const auto& [field, flag] : flag_names()) {
-    std::size_t at = 0;
-    while ((at = message.find(field, at)) != std::string::npos) {
-      const std::size_t end = at + field.size();
-      if ((at == 0 || !is_word_char(message[at - 1])) &&
-          (end >= message.size() || !is_word_char(message[end]))) {
-        message.replace(at, field.size(), flag);
-        at += flag.size();
-      } else {
-        at = end;
-      }
-    }
-  }
-  return message;
-}
-
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-std::string fixed(double value, int decimals) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*f", decimals, value);
-  return text;
+std::string in_flag_terms(const std::string& message) {
+  return cli::in_flag_terms(message, {"IcpOptions::", "recon::refine_icp: "}, flag_names());
 }
 
 std::string number(double value) {
   char text[32];
   std::snprintf(text, sizeof text, "%g", value);
   return text;
-}
-
-bool same_file(const std::string& a, const std::string& b) {
-  std::error_code ec;
-  if (a == b) return true;
-  if (std::filesystem::exists(a, ec) && std::filesystem::exists(b, ec)) return std::filesystem::equivalent(a, b, ec);
-  return std::filesystem::weakly_canonical(a, ec) == std::filesystem::weakly_canonical(b, ec);
 }
 
 // Refuse to write over an input (the tool never modifies what it reads), or both outputs to one file.

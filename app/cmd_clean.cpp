@@ -9,7 +9,6 @@
 #include <array>
 #include <chrono>
 #include <cstdio>
-#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -27,7 +26,6 @@
 namespace osteon::cli {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 constexpr double kRadPerDeg = 3.14159265358979323846 / 180.0;
 
 struct CleanCommand {
@@ -69,49 +67,18 @@ const std::vector<std::pair<std::string, std::string>>& flag_names() {
   return names;
 }
 
-bool is_word_char(char c) {
-  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_';
-}
-
 // The library's message with "CleanOptions::" and "recon::clean_scan: " dropped and every
 // option name replaced, as a whole word, by its flag.
-std::string in_flag_terms(std::string message) {
-  for (const std::string prefix : {"CleanOptions::", "recon::clean_scan: "}) {
-    for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
-  }
-  for (const auto& [field, flag] : flag_names()) {
-    std::size_t at = 0;
-    while ((at = message.find(field, at)) != std::string::npos) {
-      const std::size_t end = at + field.size();
-      if ((at == 0 || !is_word_char(message[at - 1])) &&
-          (end >= message.size() || !is_word_char(message[end]))) {
-        message.replace(at, field.size(), flag);
-        at += flag.size();
-      } else {
-        at = end;
-      }
-    }
-  }
-  return message;
-}
-
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-std::string fixed(double value, int decimals) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*f", decimals, value);
-  return text;
+std::string in_flag_terms(const std::string& message) {
+  return cli::in_flag_terms(message, {"CleanOptions::", "recon::clean_scan: "}, flag_names());
 }
 
 // Refuse to write over the scan (the tool never modifies what it reads), or both outputs to one file.
 void check_outputs(const CleanCommand& c) {
-  std::error_code ec;
   for (const auto& [path, flag] : {std::pair<std::string, const char*>{c.out_path, "--out"},
                                    std::pair<std::string, const char*>{c.removed_path, "--removed"}}) {
     if (path.empty()) continue;
-    if (std::filesystem::exists(path, ec) && std::filesystem::equivalent(path, c.scan_path, ec)) {
+    if (same_file(path, c.scan_path)) {
       throw InvalidInput(std::string(flag) + " '" + path + "' is the input scan; choose another output path");
     }
     const std::optional<FileFormat> format = format_from_extension(path);
@@ -120,9 +87,7 @@ void check_outputs(const CleanCommand& c) {
                          "': osteon clean writes PLY (every attribute kept); " + "give the file a .ply name");
     }
   }
-  if (!c.removed_path.empty() &&
-      (c.removed_path == c.out_path || std::filesystem::weakly_canonical(c.removed_path, ec) ==
-                                           std::filesystem::weakly_canonical(c.out_path, ec))) {
+  if (!c.removed_path.empty() && same_file(c.removed_path, c.out_path)) {
     throw InvalidInput("--removed '" + c.removed_path + "' is also the --out file; choose another path");
   }
 }
@@ -162,35 +127,18 @@ std::string rule_name(int code) {
 
 // The removed points in input order, every attribute kept, plus `removed_by` (the rule code).
 PointCloud removed_points(const PointCloud& scan, const recon::CleanResult& r, bool& replaced) {
-  std::vector<Eigen::Index> rows;
+  std::vector<std::int64_t> rows;
   for (std::size_t i = 0; i < r.removed_by.size(); ++i) {
-    if (r.removed_by[i] != static_cast<std::uint8_t>(recon::CleanRule::Kept))
-      rows.push_back(static_cast<Eigen::Index>(i));
+    if (r.removed_by[i] != static_cast<std::uint8_t>(recon::CleanRule::Kept)) rows.push_back(static_cast<std::int64_t>(i));
   }
-  const auto m = static_cast<Eigen::Index>(rows.size());
-  PointCloud out;
-  out.P.resize(m, 3);
-  if (scan.has_normals()) out.N.resize(m, 3);
-  if (scan.has_colors()) out.C.resize(m, 3);
-  replaced = false;
-  std::vector<const ScalarField*> kept_fields;
-  for (const ScalarField& field : scan.scalars) {
-    if (field.name == "removed_by") {
-      replaced = true;  // cleaning a --removed file: its own code is replaced by this run's
-    } else {
-      kept_fields.push_back(&field);
-      out.scalars.push_back({field.name, Eigen::VectorXd(m)});
-    }
-  }
-  Eigen::VectorXd code(m);
-  for (Eigen::Index k = 0; k < m; ++k) {
-    const Eigen::Index i = rows[static_cast<std::size_t>(k)];
-    out.P.row(k) = scan.P.row(i);
-    if (scan.has_normals()) out.N.row(k) = scan.N.row(i);
-    if (scan.has_colors()) out.C.row(k) = scan.C.row(i);
-    for (std::size_t f = 0; f < kept_fields.size(); ++f) out.scalars[f].values[k] = kept_fields[f]->values[i];
-    code[k] = r.removed_by[static_cast<std::size_t>(i)];
-  }
+  PointCloud out = select_points(scan, rows);
+  // Cleaning a --removed file: its own code is replaced by this run's.
+  const auto own = std::find_if(out.scalars.begin(), out.scalars.end(),
+                                [](const ScalarField& field) { return field.name == "removed_by"; });
+  replaced = own != out.scalars.end();
+  if (replaced) out.scalars.erase(own);
+  Eigen::VectorXd code(static_cast<Eigen::Index>(rows.size()));
+  for (std::size_t k = 0; k < rows.size(); ++k) code[static_cast<Eigen::Index>(k)] = r.removed_by[static_cast<std::size_t>(rows[k])];
   out.scalars.push_back({"removed_by", code});
   return out;
 }

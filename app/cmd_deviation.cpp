@@ -17,7 +17,6 @@
 
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -27,7 +26,6 @@
 namespace osteon::cli {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 
 struct DeviationCommand {
   std::string mesh_path;
@@ -39,14 +37,6 @@ struct DeviationCommand {
   std::vector<double> tolerances_mm = {0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0};
   int threads = 0;  // 0: all cores
 };
-
-double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
-
-std::string fixed(double value, int decimals) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*f", decimals, value);
-  return text;
-}
 
 nlohmann::ordered_json number(const std::optional<double>& x) {
   return x && std::isfinite(*x) ? nlohmann::ordered_json(*x) : nlohmann::ordered_json(nullptr);

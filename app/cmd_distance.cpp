@@ -20,8 +20,6 @@
 #include <array>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
-#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -31,7 +29,6 @@
 namespace osteon::cli {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 
 struct DistanceCommand {
   std::string scan_path;
@@ -52,14 +49,6 @@ struct DistanceCommand {
   std::optional<double> surface_spacing_mm;  // unset: default_surface_spacing_mm()
 };
 
-double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
-
-std::string fixed(double value, int decimals) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*f", decimals, value);
-  return text;
-}
-
 // JSON number, or null for NaN/Inf (B13: a reason goes next to it where one is needed).
 nlohmann::ordered_json number(double x) { return std::isfinite(x) ? nlohmann::ordered_json(x) : nullptr; }
 nlohmann::ordered_json number(const std::optional<double>& x) { return x ? number(*x) : nullptr; }
@@ -67,9 +56,8 @@ nlohmann::ordered_json number(const std::optional<double>& x) { return x ? numbe
 // Refuse to write over an input: the tool never modifies what it measures.
 void check_output_spares_inputs(const std::string& out, const char* flag, const DistanceCommand& c) {
   if (out.empty()) return;
-  std::error_code ec;
   for (const std::string& input : {c.scan_path, c.mesh_path}) {
-    if (std::filesystem::exists(out, ec) && std::filesystem::equivalent(out, input, ec)) {
+    if (same_file(out, input)) {
       throw InvalidInput(std::string(flag) + " '" + out + "' is an input file; choose another output path");
     }
   }

@@ -2,7 +2,6 @@
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -31,12 +30,6 @@ struct ScanSimCommand {
   std::vector<double> elevations_deg = {35, 65, 90};
   bool fixed_frames = false;
 };
-
-std::string fixed(double value, int decimals) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*f", decimals, value);
-  return text;
-}
 
 void run_scan_sim(ScanSimCommand& c) {
   const auto start = std::chrono::steady_clock::now();

@@ -34,6 +34,7 @@ osteon_add_test_executable(osteon_core_tests
     core/stl_test.cpp
     core/topology_test.cpp
     core/validate_test.cpp
+    core/mesh_test.cpp
     core/xyz_test.cpp
   DEPS osteon::core)
 

@@ -515,18 +515,7 @@ CleanResult clean_scan(const PointCloud& cloud, const CleanOptions& o) {
     if (rule_of(i) == CleanRule::Kept) r.kept.push_back(i);
   }
   r.n_kept = static_cast<std::int64_t>(r.kept.size());
-  const Eigen::Index n_kept = static_cast<Eigen::Index>(r.kept.size());
-  r.cloud.P.resize(n_kept, 3);
-  if (cloud.has_normals()) r.cloud.N.resize(n_kept, 3);
-  if (cloud.has_colors()) r.cloud.C.resize(n_kept, 3);
-  for (const ScalarField& field : cloud.scalars) r.cloud.scalars.push_back({field.name, Eigen::VectorXd(n_kept)});
-  for (Eigen::Index k = 0; k < n_kept; ++k) {
-    const Eigen::Index i = static_cast<Eigen::Index>(r.kept[static_cast<std::size_t>(k)]);
-    r.cloud.P.row(k) = cloud.P.row(i);
-    if (cloud.has_normals()) r.cloud.N.row(k) = cloud.N.row(i);
-    if (cloud.has_colors()) r.cloud.C.row(k) = cloud.C.row(i);
-    for (std::size_t f = 0; f < cloud.scalars.size(); ++f) r.cloud.scalars[f].values[k] = cloud.scalars[f].values[i];
-  }
+  r.cloud = select_points(cloud, r.kept);
   r.total_s = seconds_since(start);
   return r;
 }

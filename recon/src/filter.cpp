@@ -84,18 +84,7 @@ OutlierResult remove_statistical_outliers(const PointCloud& cloud, const Outlier
   r.n_kept = static_cast<std::int64_t>(r.kept.size());
   r.n_removed = n - r.n_kept;
 
-  const Eigen::Index n_kept = static_cast<Eigen::Index>(r.n_kept);
-  r.cloud.P.resize(n_kept, 3);
-  if (cloud.has_normals()) r.cloud.N.resize(n_kept, 3);
-  if (cloud.has_colors()) r.cloud.C.resize(n_kept, 3);
-  for (const ScalarField& field : cloud.scalars) r.cloud.scalars.push_back({field.name, Eigen::VectorXd(n_kept)});
-  for (Eigen::Index k = 0; k < n_kept; ++k) {
-    const Eigen::Index i = static_cast<Eigen::Index>(r.kept[static_cast<std::size_t>(k)]);
-    r.cloud.P.row(k) = cloud.P.row(i);
-    if (cloud.has_normals()) r.cloud.N.row(k) = cloud.N.row(i);
-    if (cloud.has_colors()) r.cloud.C.row(k) = cloud.C.row(i);
-    for (std::size_t f = 0; f < cloud.scalars.size(); ++f) r.cloud.scalars[f].values[k] = cloud.scalars[f].values[i];
-  }
+  r.cloud = select_points(cloud, r.kept);
   r.time_s = std::chrono::duration<double>(Clock::now() - start).count();
   return r;
 }

@@ -146,7 +146,7 @@ TEST(CliConvert, TransformMovesPointsAndNormalsRigidlyFromTextOrAJsonPointer) {
   const std::string matrix = "0 -1 0 10\n1 0 0 0\n0 0 1 0\n0 0 0 1\n";
   std::ofstream(dir.file("m.txt")) << matrix;
   std::ofstream(dir.file("poses.json")) << R"({"passes": [{"mesh_from_pass": [[0,-1,0,10],[1,0,0,0],[0,0,1,0],[0,0,0,1]]}]})";
-  for (const std::string spec : {dir.file("m.txt"), dir.file("poses.json") + "#/passes/0/mesh_from_pass"}) {
+  for (const std::string& spec : {dir.file("m.txt"), dir.file("poses.json") + "#/passes/0/mesh_from_pass"}) {
     SCOPED_TRACE(spec);
     const std::string out = dir.file("moved.ply");
     const auto r = run_osteon("convert " + shell_quote(bone) + " " + shell_quote(out) + " --transform " + shell_quote(spec));

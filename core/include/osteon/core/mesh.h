@@ -60,6 +60,9 @@ struct PointCloud {
 PointCloud vertices_as_point_cloud(const TriMesh& mesh);
 /// A point set as a mesh without faces (for writers that take meshes).
 TriMesh point_cloud_as_mesh(const PointCloud& cloud);
+/// The points at `rows` (indices into `cloud`, in the order given; repeats allowed), with their
+/// normals, colours and every scalar field. Rows must be in [0, n_points).
+PointCloud select_points(const PointCloud& cloud, const std::vector<std::int64_t>& rows);
 
 /// Axis-aligned bounding box of the rows of P; empty (min > max) when P has no rows.
 struct BoundingBox {
