@@ -133,6 +133,7 @@ std::string in_flag_terms(std::string message, std::initializer_list<std::string
     for (std::size_t at; (at = message.find(prefix)) != std::string::npos;) message.erase(at, prefix.size());
   }
   for (const auto& [field, flag] : flags) {
+    if (field.empty()) continue;  // an empty name matches everywhere: the search would never advance
     std::size_t at = 0;
     while ((at = message.find(field, at)) != std::string::npos) {
       const std::size_t end = at + field.size();

@@ -1,4 +1,3 @@
-// NOT YET RUN (helper ran out of time at 04:03 UTC: compiled, never executed); run before trusting.
 // `osteon recon` as a user runs it: two simulated passes of the tibia with landmark files,
 // through the whole pipeline; poses.json against truth.json, provenance.json's hashes against
 // the files, --from reproducing the outputs byte for byte, --config, and bad input.
@@ -219,8 +218,7 @@ TEST_F(CliRecon, ConfigSetsParametersAndFlagsOverrideIt) {
   EXPECT_NE(bad.err.find("parameter outliers.k must be an integer"), std::string::npos) << bad.err;
 }
 
-// DISABLED: the far --initial case below hangs (never returns; ctest timeout at 900 s), to be fixed.
-TEST_F(CliRecon, DISABLED_BadInputExitsOneNamingThePass) {
+TEST_F(CliRecon, BadInputExitsOneNamingThePass) {
   const std::string out = " --quiet --out " + shell_quote(dir_->file("bad"));
   // A pass without normals.
   PointCloud bare = read_point_cloud(scan(2));
