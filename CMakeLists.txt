@@ -12,6 +12,7 @@ include(cmake/Dependencies.cmake)
 
 add_subdirectory(core)
 add_subdirectory(agreement)
+add_subdirectory(embree_device)
 add_subdirectory(sim)
 add_subdirectory(metrics)
 add_subdirectory(recon)

@@ -16,4 +16,4 @@ osteon_add_library(metrics
     src/coverage.cpp
     src/mesh_deviation.cpp
   PUBLIC_DEPS osteon::core
-  PRIVATE_DEPS embree TBB::tbb nanoflann::nanoflann CGAL::CGAL)
+  PRIVATE_DEPS osteon::embree_device embree TBB::tbb nanoflann::nanoflann CGAL::CGAL)

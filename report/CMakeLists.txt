@@ -10,4 +10,4 @@ osteon_add_library(report
     src/png.cpp
     src/html.cpp
   PUBLIC_DEPS osteon::core
-  PRIVATE_DEPS embree TBB::tbb PNG::PNG)
+  PRIVATE_DEPS osteon::embree_device embree TBB::tbb PNG::PNG)

@@ -8,4 +8,4 @@ osteon_add_library(sim
     src/surface_geometry.cpp
     src/virtual_scanner.cpp
   PUBLIC_DEPS osteon::core
-  PRIVATE_DEPS embree TBB::tbb nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS osteon::embree_device embree TBB::tbb nlohmann_json::nlohmann_json)

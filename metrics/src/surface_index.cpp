@@ -11,6 +11,7 @@
 #include "osteon/core/error.h"
 #include "osteon/core/memory.h"
 #include "osteon/core/validate.h"
+#include "osteon/embree_device/device.h"
 #include "radix_sort.h"
 
 #include <embree3/rtcore.h>
@@ -57,59 +58,6 @@ constexpr double kMarginRel = 4e-6;
 constexpr double kRadiusRel = 1e-6;
 // Most queries answered together by one BVH traversal (see Patch).
 constexpr std::size_t kMaxBlock = 64;
-
-const char* error_name(RTCError code) {
-  switch (code) {
-    case RTC_ERROR_NONE:
-      return "no error";
-    case RTC_ERROR_UNKNOWN:
-      return "unknown error";
-    case RTC_ERROR_INVALID_ARGUMENT:
-      return "invalid argument";
-    case RTC_ERROR_INVALID_OPERATION:
-      return "invalid operation";
-    case RTC_ERROR_OUT_OF_MEMORY:
-      return "out of memory";
-    case RTC_ERROR_UNSUPPORTED_CPU:
-      return "unsupported CPU";
-    case RTC_ERROR_CANCELLED:
-      return "cancelled";
-  }
-  return "unrecognised error code";
-}
-
-// Embree may report errors from any thread: keep the first so the caller throws from a safe place.
-struct ErrorSink {
-  std::mutex mutex;
-  std::string first_message;
-};
-
-void on_embree_error(void* user, RTCError code, const char* message) {
-  auto* sink = static_cast<ErrorSink*>(user);
-  std::lock_guard<std::mutex> lock(sink->mutex);
-  if (sink->first_message.empty()) {
-    sink->first_message = std::string(error_name(code)) + (message ? std::string(": ") + message : std::string());
-  }
-}
-
-struct DeviceHandle {
-  RTCDevice device = nullptr;
-  DeviceHandle() = default;
-  DeviceHandle(const DeviceHandle&) = delete;
-  DeviceHandle& operator=(const DeviceHandle&) = delete;
-  ~DeviceHandle() {
-    if (device) rtcReleaseDevice(device);
-  }
-};
-struct SceneHandle {
-  RTCScene scene = nullptr;
-  SceneHandle() = default;
-  SceneHandle(const SceneHandle&) = delete;
-  SceneHandle& operator=(const SceneHandle&) = delete;
-  ~SceneHandle() {
-    if (scene) rtcReleaseScene(scene);
-  }
-};
 
 enum FaceKind : std::uint8_t { kRegular = 0, kFlat = 1, kRepeated = 2 };
 
@@ -351,25 +299,14 @@ struct SurfaceIndex::Impl {
   std::optional<MortonKeys> face_morton;
   std::vector<std::uint64_t> face_keys;
   BoundingBox bbox;
-  ErrorSink errors;
-  DeviceHandle device;
-  SceneHandle scene;
+  // Declaration order matters: the scene must be released before its device.
+  embree_device::Device device{"metrics::SurfaceIndex"};
+  embree_device::Scene scene{device};
 
   std::once_flag sign_once;
   SignData sign;
 
-  void throw_if_failed(const char* step) {
-    const RTCError code = rtcGetDeviceError(device.device);
-    std::string message;
-    {
-      std::lock_guard<std::mutex> lock(errors.mutex);
-      message = errors.first_message;
-    }
-    if (code != RTC_ERROR_NONE || !message.empty()) {
-      if (message.empty()) message = error_name(code);
-      throw DependencyError(std::string("metrics::SurfaceIndex: Embree failed while ") + step + ": " + message);
-    }
-  }
+  void throw_if_failed(const char* step) const { device.throw_if_failed(step); }
 
   void prepare_signs();
   SignStatus sign_normal(std::int32_t f, ClosestFeature feature, Vec3& normal) const;
@@ -872,22 +809,13 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
     m.block_extent_mm = 1.5 * edge_sum_mm / static_cast<double>(3 * n_f);
   }
 
-  // Default device configuration: "threads=N" would install a process-wide tbb::global_control.
-  m.device.device = rtcNewDevice(nullptr);
-  if (!m.device.device) {
-    throw DependencyError(std::string("metrics::SurfaceIndex: cannot create an Embree device: ") +
-                          error_name(rtcGetDeviceError(nullptr)));
-  }
-  rtcSetDeviceErrorFunction(m.device.device, on_embree_error, &m.errors);
-  m.scene.scene = rtcNewScene(m.device.device);
-  m.throw_if_failed("creating the scene");
   // Compact: triangles stored by index (Triangle4i), not by copied vertices: less memory and
   // cache traffic; the callback reads our double vertices anyway. High quality: a better SAH
   // tree visits fewer nodes per query (see docs/metrics.md for the measured build/query trade).
-  rtcSetSceneFlags(m.scene.scene, RTC_SCENE_FLAG_COMPACT);
-  rtcSetSceneBuildQuality(m.scene.scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneFlags(m.scene.get(), RTC_SCENE_FLAG_COMPACT);
+  rtcSetSceneBuildQuality(m.scene.get(), RTC_BUILD_QUALITY_HIGH);
 
-  RTCGeometry geometry = rtcNewGeometry(m.device.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  RTCGeometry geometry = rtcNewGeometry(m.device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
   m.throw_if_failed("creating a triangle geometry");
   // rtcSetNewGeometryBuffer pads the vertex buffer for Embree's 16-byte SIMD loads.
   auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
@@ -906,10 +834,10 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
   rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, m.F.data(), 0,
                              3 * sizeof(std::int32_t), static_cast<std::size_t>(m.F.rows()));
   rtcCommitGeometry(geometry);
-  rtcAttachGeometry(m.scene.scene, geometry);
+  rtcAttachGeometry(m.scene.get(), geometry);
   rtcReleaseGeometry(geometry);  // the scene keeps its own reference
   m.throw_if_failed("attaching the geometry");
-  rtcCommitScene(m.scene.scene);
+  rtcCommitScene(m.scene.get());
   m.throw_if_failed("building the BVH");
 }
 
@@ -1105,7 +1033,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
                                                             : std::numeric_limits<float>::infinity();
           RTCPointQueryContext context;
           rtcInitPointQueryContext(&context);
-          rtcPointQuery(m.scene.scene, &query, &context, shrinking_callback, &single);
+          rtcPointQuery(m.scene.get(), &query, &context, shrinking_callback, &single);
           answers[s] = single.best;
           e = s + 1;
         } else {
@@ -1130,7 +1058,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
           query.radius = culling_radius(radius_mm, kMarginRel * (centre.norm() + radius_mm + m.mesh_radius_mm));
           RTCPointQueryContext context;
           rtcInitPointQueryContext(&context);
-          rtcPointQuery(m.scene.scene, &query, &context, collect_callback, &patch);
+          rtcPointQuery(m.scene.get(), &query, &context, collect_callback, &patch);
           for (std::size_t j = s; j < e; ++j) {
             for (const PatchTriangle& pt : patch.triangles) {
               if (!offered[j].has(pt.face)) offer(answers[j], q[j], pt.t, pt.face, pt.original);
@@ -1177,13 +1105,8 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
     }
     n_undefined.fetch_add(local_undefined, std::memory_order_relaxed);
   }, tbb::simple_partitioner());
-  {
-    // Embree reports errors through the callback, possibly from worker threads.
-    std::lock_guard<std::mutex> lock(impl_->errors.mutex);
-    if (!impl_->errors.first_message.empty()) {
-      throw DependencyError("metrics::SurfaceIndex::closest: Embree failed: " + impl_->errors.first_message);
-    }
-  }
+  // Embree reports errors through the callback, possibly from worker threads.
+  impl_->device.throw_if_failed("answering closest-point queries");
   out.n_sign_undefined = n_undefined.load();
   return out;
 }

@@ -11,10 +11,10 @@
 #include <cstdio>
 #include <cmath>
 #include <limits>
-#include <mutex>
 #include <string>
 
 #include "osteon/core/error.h"
+#include "osteon/embree_device/device.h"
 #include "osteon/report/svg_plot.h"
 
 namespace osteon::report {
@@ -64,52 +64,6 @@ double linear_to_srgb(double v) {
   v = std::clamp(v, 0.0, 1.0);
   return v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055;
 }
-
-const char* error_name(RTCError code) {
-  switch (code) {
-    case RTC_ERROR_NONE: return "no error";
-    case RTC_ERROR_UNKNOWN: return "unknown error";
-    case RTC_ERROR_INVALID_ARGUMENT: return "invalid argument";
-    case RTC_ERROR_INVALID_OPERATION: return "invalid operation";
-    case RTC_ERROR_OUT_OF_MEMORY: return "out of memory";
-    case RTC_ERROR_UNSUPPORTED_CPU: return "unsupported CPU";
-    case RTC_ERROR_CANCELLED: return "cancelled";
-  }
-  return "unrecognised error code";
-}
-
-// Embree may report errors from any thread: keep the first so the caller throws from a safe place.
-struct ErrorSink {
-  std::mutex mutex;
-  std::string first_message;
-};
-
-void on_embree_error(void* user, RTCError code, const char* message) {
-  auto* sink = static_cast<ErrorSink*>(user);
-  std::lock_guard<std::mutex> lock(sink->mutex);
-  if (sink->first_message.empty()) {
-    sink->first_message = std::string(error_name(code)) + (message ? std::string(": ") + message : std::string());
-  }
-}
-
-struct DeviceHandle {
-  RTCDevice device = nullptr;
-  DeviceHandle() = default;
-  DeviceHandle(const DeviceHandle&) = delete;
-  DeviceHandle& operator=(const DeviceHandle&) = delete;
-  ~DeviceHandle() {
-    if (device) rtcReleaseDevice(device);
-  }
-};
-struct SceneHandle {
-  RTCScene scene = nullptr;
-  SceneHandle() = default;
-  SceneHandle(const SceneHandle&) = delete;
-  SceneHandle& operator=(const SceneHandle&) = delete;
-  ~SceneHandle() {
-    if (scene) rtcReleaseScene(scene);
-  }
-};
 
 void check_options(const RenderOptions& o) {
   if (o.width_px < 1 || o.height_px < 1 || o.width_px > 8192 || o.height_px > 8192) {
@@ -274,27 +228,15 @@ std::string color_bar_svg(const ColorScale& scale, const ColorRange& range, bool
 
 struct MeshRenderer::Impl {
   // Declaration order matters: the scene must be released before its device.
-  mutable ErrorSink errors;  // written by Embree's callback during const renders
-  DeviceHandle device;
-  SceneHandle scene;
+  embree_device::Device device{"report::MeshRenderer"};
+  embree_device::Scene scene{device};
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   double radius = 0;
   Points3 normals;  // #V×3 unit (or zero when undefined)
   Triangles F;
   Eigen::Index n_vertices = 0;
 
-  void throw_if_failed(const char* step) const {
-    const RTCError code = rtcGetDeviceError(device.device);
-    std::string message;
-    {
-      std::lock_guard<std::mutex> lock(errors.mutex);
-      message = errors.first_message;
-    }
-    if (code != RTC_ERROR_NONE || !message.empty()) {
-      if (message.empty()) message = error_name(code);
-      throw DependencyError(std::string("report::MeshRenderer: Embree failed while ") + step + ": " + message);
-    }
-  }
+  void throw_if_failed(const char* step) const { device.throw_if_failed(step); }
 
   // Shades every pixel with `shade(face, u, v, cos_theta, rgb)`; the pixel is the mean over
   // its S² sub-samples in a fixed order, so threads cannot change the result.
@@ -336,17 +278,8 @@ MeshRenderer::MeshRenderer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
                                                      : Eigen::RowVector3d::Zero();
   }
 
-  // Default configuration: "threads=N" would install a process-wide tbb::global_control.
-  m.device.device = rtcNewDevice(nullptr);
-  if (!m.device.device) {
-    throw DependencyError(std::string("report::MeshRenderer: cannot create an Embree device: ") +
-                          error_name(rtcGetDeviceError(nullptr)));
-  }
-  rtcSetDeviceErrorFunction(m.device.device, on_embree_error, &m.errors);
-  m.scene.scene = rtcNewScene(m.device.device);
-  m.throw_if_failed("creating the scene");
-  rtcSetSceneBuildQuality(m.scene.scene, RTC_BUILD_QUALITY_HIGH);
-  RTCGeometry geometry = rtcNewGeometry(m.device.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  rtcSetSceneBuildQuality(m.scene.get(), RTC_BUILD_QUALITY_HIGH);
+  RTCGeometry geometry = rtcNewGeometry(m.device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
   m.throw_if_failed("creating a triangle geometry");
   auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                                3 * sizeof(float), static_cast<std::size_t>(nv)));
@@ -367,10 +300,10 @@ MeshRenderer::MeshRenderer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
     for (int k = 0; k < 3; ++k) indices[3 * f + k] = static_cast<unsigned>(mesh.F(f, k));
   }
   rtcCommitGeometry(geometry);
-  rtcAttachGeometry(m.scene.scene, geometry);
+  rtcAttachGeometry(m.scene.get(), geometry);
   rtcReleaseGeometry(geometry);  // the scene keeps its own reference
   m.throw_if_failed("attaching the geometry");
-  rtcCommitScene(m.scene.scene);
+  rtcCommitScene(m.scene.get());
   m.throw_if_failed("building the BVH");
 }
 
@@ -428,7 +361,7 @@ RenderResult MeshRenderer::Impl::cast(const View& view, const RenderOptions& o, 
             q.hit.geomID = RTC_INVALID_GEOMETRY_ID;
             q.hit.primID = RTC_INVALID_GEOMETRY_ID;
             q.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-            rtcIntersect1(scene.scene, &context, &q);
+            rtcIntersect1(scene.get(), &context, &q);
             if (q.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
             const auto f = static_cast<Eigen::Index>(q.hit.primID);
             const double bu = q.hit.u, bv = q.hit.v, bw = 1 - bu - bv;

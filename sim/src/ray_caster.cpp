@@ -4,102 +4,28 @@
 #include <embree3/rtcore.h>
 
 #include <limits>
-#include <mutex>
 #include <string>
 
 #include "osteon/core/error.h"
+#include "osteon/embree_device/device.h"
 
 namespace osteon::sim::detail {
-namespace {
-
-const char* error_name(RTCError code) {
-  switch (code) {
-    case RTC_ERROR_NONE:
-      return "no error";
-    case RTC_ERROR_UNKNOWN:
-      return "unknown error";
-    case RTC_ERROR_INVALID_ARGUMENT:
-      return "invalid argument";
-    case RTC_ERROR_INVALID_OPERATION:
-      return "invalid operation";
-    case RTC_ERROR_OUT_OF_MEMORY:
-      return "out of memory";
-    case RTC_ERROR_UNSUPPORTED_CPU:
-      return "unsupported CPU";
-    case RTC_ERROR_CANCELLED:
-      return "cancelled";
-  }
-  return "unrecognised error code";
-}
-
-// Embree calls this from any thread, possibly inside rtcIntersect1; it records the first error
-// so that the caller can throw from a safe place.
-struct ErrorSink {
-  std::mutex mutex;
-  std::string first_message;
-};
-
-void on_embree_error(void* user, RTCError code, const char* message) {
-  auto* sink = static_cast<ErrorSink*>(user);
-  std::lock_guard<std::mutex> lock(sink->mutex);
-  if (sink->first_message.empty()) {
-    sink->first_message =
-        std::string(error_name(code)) + (message ? std::string(": ") + message : std::string());
-  }
-}
-
-struct DeviceHandle {
-  RTCDevice device = nullptr;
-  ~DeviceHandle() {
-    if (device) rtcReleaseDevice(device);
-  }
-};
-struct SceneHandle {
-  RTCScene scene = nullptr;
-  ~SceneHandle() {
-    if (scene) rtcReleaseScene(scene);
-  }
-};
-
-}  // namespace
 
 struct RayCaster::Impl {
   // Declaration order matters: the scene must be released before its device.
-  ErrorSink errors;
-  DeviceHandle device;
-  SceneHandle scene;
+  embree_device::Device device{"sim::RayCaster"};
+  embree_device::Scene scene{device};
 
-  void throw_if_failed(const char* step) {
-    const RTCError code = rtcGetDeviceError(device.device);
-    std::string message;
-    {
-      std::lock_guard<std::mutex> lock(errors.mutex);
-      message = errors.first_message;
-    }
-    if (code != RTC_ERROR_NONE || !message.empty()) {
-      if (message.empty()) message = error_name(code);
-      throw DependencyError(std::string("sim::RayCaster: Embree failed while ") + step + ": " + message);
-    }
-  }
+  void throw_if_failed(const char* step) const { device.throw_if_failed(step); }
 };
 
 RayCaster::RayCaster(const std::vector<const TriMesh*>& meshes) : impl_(std::make_unique<Impl>()) {
-  // Default configuration: Embree's "threads=N" option would install a process-wide
-  // tbb::global_control and throttle every other TBB loop of the program.
-  impl_->device.device = rtcNewDevice(nullptr);
-  if (!impl_->device.device) {
-    throw DependencyError(std::string("sim::RayCaster: cannot create an Embree device: ") +
-                          error_name(rtcGetDeviceError(nullptr)));
-  }
-  rtcSetDeviceErrorFunction(impl_->device.device, on_embree_error, &impl_->errors);
-  impl_->scene.scene = rtcNewScene(impl_->device.device);
-  impl_->throw_if_failed("creating the scene");
-  rtcSetSceneFlags(impl_->scene.scene, RTC_SCENE_FLAG_ROBUST);
-  rtcSetSceneBuildQuality(impl_->scene.scene, RTC_BUILD_QUALITY_MEDIUM);
+  rtcSetSceneFlags(impl_->scene.get(), RTC_SCENE_FLAG_ROBUST);
+  rtcSetSceneBuildQuality(impl_->scene.get(), RTC_BUILD_QUALITY_MEDIUM);
 
   for (std::size_t i = 0; i < meshes.size(); ++i) {
     const TriMesh& mesh = *meshes[i];
-    RTCGeometry geometry = rtcNewGeometry(impl_->device.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    RTCGeometry geometry = rtcNewGeometry(impl_->device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
     impl_->throw_if_failed("creating a triangle geometry");
     // rtcSetNewGeometryBuffer pads the buffer as Embree's SIMD loads require.
     auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0,
@@ -120,12 +46,12 @@ RayCaster::RayCaster(const std::vector<const TriMesh*>& meshes) : impl_(std::mak
       for (int k = 0; k < 3; ++k) indices[3 * f + k] = static_cast<unsigned>(mesh.F(f, k));
     }
     rtcCommitGeometry(geometry);
-    const unsigned id = rtcAttachGeometry(impl_->scene.scene, geometry);
+    const unsigned id = rtcAttachGeometry(impl_->scene.get(), geometry);
     rtcReleaseGeometry(geometry);  // the scene holds its own reference
     impl_->throw_if_failed("attaching a geometry");
     if (id != i) throw DependencyError("sim::RayCaster: Embree assigned an unexpected geometry id");
   }
-  rtcCommitScene(impl_->scene.scene);
+  rtcCommitScene(impl_->scene.get());
   impl_->throw_if_failed("building the scene");
 }
 
@@ -151,7 +77,7 @@ RayHit RayCaster::first_hit(const float origin[3], const float direction[3]) con
   query.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   query.hit.primID = RTC_INVALID_GEOMETRY_ID;
   query.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-  rtcIntersect1(impl_->scene.scene, &context, &query);
+  rtcIntersect1(impl_->scene.get(), &context, &query);
   RayHit hit;
   if (query.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
     hit.geometry = static_cast<std::int32_t>(query.hit.geomID);
