@@ -216,6 +216,7 @@ nlohmann::ordered_json icp_json(const AlignCommand& c, const recon::IcpOptions& 
   j["options"] = icp_options_json(c, o);
   j["iterations"] = r.iterations;
   j["converged"] = r.converged;
+  j["cycle_period"] = r.cycle_period;
   j["rms_mm"] = r.rms_mm;
   j["overlap_fraction"] = r.overlap_fraction;
   j["n_inliers"] = r.n_inliers;
@@ -450,8 +451,13 @@ void run_align(const AlignCommand& c) {
   if (icp) {
     const Eigen::Isometry3d change = pose * initial.inverse();
     const Eigen::Vector3d centroid = moving.P.colwise().mean().transpose();
-    std::cout << "  icp         converged in " << icp->iterations << " iterations, RMS " << fixed(icp->rms_mm, 4)
-              << " mm, overlap " << fixed(icp->overlap_fraction, 3) << ", " << icp->n_inliers << " inliers\n";
+    std::cout << "  icp         converged in " << icp->iterations << " iterations";
+    if (icp->cycle_period > 0) {
+      std::cout << " (a limit cycle of period " << icp->cycle_period << ", steps of "
+                << icp->history.back().rotation_step_rad << " rad)";
+    }
+    std::cout << ", RMS " << fixed(icp->rms_mm, 4) << " mm, overlap " << fixed(icp->overlap_fraction, 3) << ", "
+              << icp->n_inliers << " inliers\n";
     std::cout << "  refinement  " << fixed(rotation_angle_deg(change.linear()), 4) << " deg, "
               << fixed((pose * centroid - initial * centroid).norm(), 4) << " mm at the moving centroid\n";
   } else {

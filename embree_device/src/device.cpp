@@ -1,10 +1,13 @@
 #include "osteon/embree_device/device.h"
 
+#include <embree3/rtcore.h>
+
 #include <mutex>
 
 #include "osteon/core/error.h"
 
 namespace osteon::embree_device {
+namespace {
 
 const char* error_name(RTCError code) {
   switch (code) {
@@ -19,16 +22,20 @@ const char* error_name(RTCError code) {
   return "unrecognised error code";
 }
 
+}  // namespace
+
 struct Device::ErrorSink {
   std::mutex mutex;
   std::string first_message;
 };
 
-void Device::on_error(void* user, RTCError code, const char* message) {
+// Embree's RTCErrorFunction takes an RTCError; the header declares int so it need not include
+// Embree; a thin adapter below passes one to the other.
+void Device::on_error(void* user, int code, const char* message) {
   auto* sink = static_cast<ErrorSink*>(user);
   std::lock_guard<std::mutex> lock(sink->mutex);
   if (sink->first_message.empty()) {
-    sink->first_message = std::string(error_name(code)) + (message ? std::string(": ") + message : std::string());
+    sink->first_message = std::string(error_name(static_cast<RTCError>(code))) + (message ? std::string(": ") + message : std::string());
   }
 }
 
@@ -37,7 +44,9 @@ Device::Device(std::string owner) : owner_(std::move(owner)), errors_(std::make_
   if (!device_) {
     throw DependencyError(owner_ + ": cannot create an Embree device: " + error_name(rtcGetDeviceError(nullptr)));
   }
-  rtcSetDeviceErrorFunction(device_, on_error, errors_.get());
+  rtcSetDeviceErrorFunction(
+      device_, [](void* user, RTCError code, const char* message) { on_error(user, static_cast<int>(code), message); },
+      errors_.get());
 }
 
 Device::~Device() {

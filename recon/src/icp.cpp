@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "detail/kd_tree.h"
 #include "osteon/core/error.h"
@@ -243,6 +244,9 @@ IcpResult refine_icp(const PointCloud& moving, const PointCloud& fixed, const Ei
   Pairs pairs;
   bool steps_converged = false;
   bool failed = false;
+  // Recent iterates, newest last, to recognise a limit cycle (see below).
+  constexpr int kMaxCyclePeriod = 4;
+  std::vector<Eigen::Isometry3d> recent{T};
   for (int it = 0; it < options.max_iterations; ++it) {
     matcher.match(T, pairs);
     IcpIteration step;
@@ -314,6 +318,24 @@ IcpResult refine_icp(const PointCloud& moving, const PointCloud& fixed, const Ei
       steps_converged = true;
       break;
     }
+    // A limit cycle: the correspondence set can flip between two (or a few) discrete states at a
+    // gate, trim or robust-scale boundary, and the iterates then alternate forever with steps of
+    // constant size (seen on Stanford's bun045 onto bun000: 1.8e-7 rad, period 2). When the pose
+    // comes back within the tolerances to where it was k = 2..4 steps ago, further steps cannot
+    // move it: the minimum is reached up to the cycle's amplitude, which is reported.
+    recent.push_back(T);
+    if (recent.size() > kMaxCyclePeriod + 1) recent.erase(recent.begin());
+    for (int k = 2; k <= kMaxCyclePeriod && k < static_cast<int>(recent.size()); ++k) {
+      const Eigen::Isometry3d D = T * recent[recent.size() - 1 - static_cast<std::size_t>(k)].inverse();
+      const double d_angle = Eigen::AngleAxisd(D.linear()).angle();
+      const double d_move = (D * c - c).norm();  // at the inliers' centroid, like the step
+      if (d_angle < options.rotation_tolerance_rad && d_move < options.translation_tolerance_mm) {
+        result.cycle_period = k;
+        steps_converged = true;
+        break;
+      }
+    }
+    if (steps_converged) break;
   }
   result.pose = T;
   if (!failed) {

@@ -279,5 +279,47 @@ TEST_F(CliAlign, BadInputExitsOneWithOneLine) {
   EXPECT_FALSE(std::ifstream(dir_->file("bad_out.ply")).good());  // nothing written on failure
 }
 
+
+// Real range scans: Stanford's bun045 onto bun000 from the pose in bun.conf. ICP's iterates used
+// to alternate forever between two poses 1.8e-7 rad apart (the robust scale flipping between two
+// values), so the CLI refused a pose that was as good as it gets; the limit cycle is now
+// recognised, and the result stays near Stanford's own registration.
+TEST(CliAlignBunny, LimitCycleOnRealScansConvergesNearBunConf) {
+  OSTEON_REQUIRE_SHARED_DATA(moving, "scans/stanford_bunny/bun045.ply");
+  OSTEON_REQUIRE_SHARED_DATA(fixed, "scans/stanford_bunny/bun000.ply");
+  test::TempDir dir;
+  // bun.conf: "bmesh bun045.ply tx ty tz qx qy qz qw" [m]; p_bun000 = R(q)^T p + t (see
+  // ../shared/data/scans/SOURCES.md: the conjugate quaternion).
+  const Eigen::Quaterniond q(0.955586, 0.00548449, -0.294635, -0.0038555);
+  Eigen::Isometry3d conf = Eigen::Isometry3d::Identity();
+  conf.linear() = q.normalized().toRotationMatrix().transpose();
+  conf.translation() = 1000.0 * Eigen::Vector3d(-0.0520211, -0.000383981, -0.0109223);
+  std::string text;
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) {
+      char number[40];
+      std::snprintf(number, sizeof number, "%.17g ", conf.matrix()(r, c));
+      text += number;
+    }
+    text += "\n";
+  }
+  test::write_text(dir.file("conf.txt"), text);
+  const auto r = run_osteon("align " + shell_quote(moving) + " " + shell_quote(fixed) + " --unit m --json --initial " +
+                            shell_quote(dir.file("conf.txt")));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["icp"]["converged"], true);
+  EXPECT_LT(j["icp"]["iterations"].get<int>(), 100);
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  for (int row = 0; row < 4; ++row)
+    for (int c = 0; c < 4; ++c) pose.matrix()(row, c) = j["pose"]["fixed_from_moving"][row][c].get<double>();
+  const Eigen::Isometry3d change = pose * conf.inverse();
+  EXPECT_LT(Eigen::AngleAxisd(change.linear()).angle() * 180 / 3.14159265358979323846, 0.1);
+  // At the bunny's centre (about 0.1 m across, near bun000's origin shifted by the scan's mean).
+  const PointCloud cloud = read_point_cloud(moving);
+  const Eigen::Vector3d centre = 1000.0 * cloud.P.colwise().mean().transpose();
+  EXPECT_LT((pose * centre - conf * centre).norm(), 0.5);
+}
+
 }  // namespace
 }  // namespace osteon

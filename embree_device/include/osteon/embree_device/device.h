@@ -7,15 +7,16 @@
 // install a process-wide tbb::global_control and throttle every other TBB loop of the program.
 #pragma once
 
-#include <embree3/rtcore.h>
-
 #include <memory>
 #include <string>
 
-namespace osteon::embree_device {
+// Embree 3's own handle typedefs (rtcore_device.h, rtcore_geometry.h; Debian builds Embree
+// without an API namespace), repeated so that this header does not pull in <embree3/rtcore.h>:
+// public headers stay free of heavy includes (tests/header_hygiene.cmake).
+typedef struct RTCDeviceTy* RTCDevice;
+typedef struct RTCSceneTy* RTCScene;
 
-/// A readable name of an Embree error code ("out of memory", ...).
-const char* error_name(RTCError code);
+namespace osteon::embree_device {
 
 class Device {
  public:
@@ -33,7 +34,7 @@ class Device {
 
  private:
   struct ErrorSink;
-  static void on_error(void* sink, RTCError code, const char* message);
+  static void on_error(void* sink, int code, const char* message);
   std::string owner_;
   std::unique_ptr<ErrorSink> errors_;  // stable address: Embree keeps a pointer to it
   RTCDevice device_ = nullptr;

@@ -94,9 +94,15 @@ struct IcpResult {
   /// converged is false (the last iterate, kept for diagnosis).
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   int iterations = 0;  ///< Gauss-Newton steps taken
-  /// True only when the increments fell below both tolerances within max_iterations, and the
+  /// True only when the increments fell below both tolerances within max_iterations (or the
+  /// iterates settled into a limit cycle smaller than the tolerances, see cycle_period), and the
   /// final overlap and inlier count reach their minimums. False: see diagnostics.
   bool converged = false;
+  /// 0: the last step fell below the tolerances. k in 2..4: the pose came back, within the
+  /// tolerances, to where it was k steps before (the correspondences flip between k sets at a
+  /// gate, trim or robust-scale boundary); the last iterate is kept, and history's last step
+  /// sizes are the cycle's amplitude.
+  int cycle_period = 0;
   // Evaluated at the final pose (pairs recomputed there).
   double rms_mm = 0;            ///< RMS point-to-plane residual over the inliers [mm]
   double overlap_fraction = 0;  ///< share of the moving points used with a correspondence
