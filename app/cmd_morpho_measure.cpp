@@ -2,6 +2,8 @@
 // bone from its surface (docs/morpho.md, "Measurements"): maximum length on a virtual
 // osteometric board, the midshaft section's circumference and diameters, distances between the
 // given landmarks, and optionally a head diameter by a robust sphere fit around a landmark.
+// With --bone: the osteometric catalog of that bone (docs/morpho.md, "Catalog"), and with
+// --reference the z-score and percentile of each value in the Goldman population.
 #include "cli.h"
 #include "json_fields.h"
 
@@ -10,7 +12,9 @@
 #include "osteon/core/units.h"
 #include "osteon/core/validate.h"
 #include "osteon/morpho/landmark_files.h"
+#include "osteon/morpho/catalog.h"
 #include "osteon/morpho/measurements.h"
+#include "osteon/morpho/reference_population.h"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -36,7 +40,41 @@ struct MeasureCliOptions {
   double level = 0.5;
   std::string head_landmark;
   double head_radius_mm = 20;
+  std::string bone;       ///< --bone femur|tibia|humerus: the catalog
+  std::string side;       ///< --side L|R
+  std::string sex;        ///< --sex F|M
+  std::string reference;  ///< --reference Goldman.csv
 };
+
+// One catalog value placed in the reference population: the group of the entry's Goldman column,
+// the given sex (both when not given) and side (left and right pooled when not given).
+struct Placed {
+  std::optional<morpho::ReferenceComparison> comparison;
+  std::string column, reason;
+};
+
+Placed place(const morpho::ReferencePopulation& population, const morpho::CatalogEntry& entry,
+             const morpho::CatalogMeasurement& m, morpho::Sex sex, morpho::Side side) {
+  Placed p;
+  if (entry.goldman_column.empty()) {
+    p.reason = "no Goldman column for this measurement";
+  } else if (!population.has_column(entry.goldman_column)) {
+    p.reason = "the reference file has no column " + entry.goldman_column;
+  } else if (!m.value_mm) {
+    p.reason = "no value";
+  } else {
+    p.column = side == morpho::Side::Unknown ? "L" + entry.goldman_column + "+R" + entry.goldman_column
+                                             : morpho::goldman_column(entry, side);
+    p.comparison = population.compare(entry.goldman_column, sex, side, *m.value_mm);
+    if (!p.comparison) p.reason = "fewer than 2 reference values in the group";
+  }
+  return p;
+}
+
+std::string group_name(morpho::Sex sex, morpho::Side side) {
+  return std::string(sex == morpho::Sex::Unknown ? "both sexes" : morpho::to_string(sex)) + ", " +
+         (side == morpho::Side::Unknown ? "left+right" : morpho::to_string(side));
+}
 
 const morpho::Landmark& defined_landmark(const morpho::LandmarkList& list, const std::string& name,
                                          const std::string& file, const std::string& flag) {
@@ -83,6 +121,46 @@ void run_measure(const MeasureCliOptions& options) {
   }
   const morpho::LongBoneResult m = morpho::measure_long_bone(data.mesh, bone);
 
+  // The catalog (--bone), placed in the reference population (--reference).
+  std::optional<morpho::CatalogResult> catalog;
+  std::optional<morpho::ReferencePopulation> population;
+  morpho::Side side = morpho::Side::Unknown;
+  morpho::Sex sex = morpho::Sex::Unknown;
+  std::vector<morpho::CatalogEntry> entries;
+  std::vector<Placed> placed;
+  if (options.bone.empty()) {
+    if (!options.side.empty() || !options.sex.empty() || !options.reference.empty()) {
+      throw InvalidInput("--side, --sex and --reference need --bone femur|tibia|humerus");
+    }
+  } else {
+    const auto b = morpho::parse_bone(options.bone);
+    if (!b) throw InvalidInput("--bone '" + options.bone + "': expected femur, tibia or humerus");
+    if (!options.side.empty()) {
+      const auto s = morpho::parse_side(options.side);
+      if (!s) throw InvalidInput("--side '" + options.side + "': expected L or R");
+      side = *s;
+    }
+    if (!options.sex.empty()) {
+      const auto s = morpho::parse_sex(options.sex);
+      if (!s) throw InvalidInput("--sex '" + options.sex + "': expected F or M");
+      sex = *s;
+    }
+    morpho::CatalogOptions c;
+    c.bone = *b;
+    c.side = side;
+    c.landmarks = landmarks;
+    c.max_tilt_deg = options.max_tilt_deg;
+    c.name = "'" + options.path + "'";
+    catalog = morpho::measure_catalog_detailed(data.mesh, c);
+    entries = morpho::catalog_entries(*b);
+    if (!options.reference.empty()) {
+      population = morpho::ReferencePopulation::read_csv(options.reference);
+      for (std::size_t i = 0; i < entries.size(); ++i) {
+        placed.push_back(place(*population, entries[i], catalog->measurements[i], sex, side));
+      }
+    }
+  }
+
   std::optional<morpho::SphereFitResult> head;
   if (!options.head_landmark.empty()) {
     const auto& l = defined_landmark(*landmarks, options.head_landmark, options.landmarks, "--head-landmark");
@@ -102,6 +180,20 @@ void run_measure(const MeasureCliOptions& options) {
   if (auto unit = unit_diagnostic(bounding_box(data.mesh.V), options.path)) diagnostics.push_back(*unit);
   diagnostics.insert(diagnostics.end(), m.diagnostics.begin(), m.diagnostics.end());
   if (head) diagnostics.insert(diagnostics.end(), head->diagnostics.begin(), head->diagnostics.end());
+  if (catalog) {
+    for (const Diagnostic& d : catalog->diagnostics) {
+      if (d.code.rfind("catalog.", 0) == 0) diagnostics.push_back(d);  // pose/section ones are already listed
+    }
+    for (std::size_t i = 0; i < placed.size(); ++i) {
+      if (placed[i].comparison && placed[i].comparison->implausible) {
+        diagnostics.push_back({"reference.implausible",
+                               catalog->measurements[i].id + " = " + fixed(*catalog->measurements[i].value_mm, 2) +
+                                   " mm is " + fixed(placed[i].comparison->z, 2) + " SD from the mean of " +
+                                   placed[i].column + " (" + group_name(sex, side) +
+                                   "): implausible (a wrong unit, a wrong bone or side, a broken mesh?)"});
+      }
+    }
+  }
 
   const morpho::SectionResult& s = m.midshaft;
   const bool section = s.outer >= 0;
@@ -166,6 +258,54 @@ void run_measure(const MeasureCliOptions& options) {
                    {"reason", x.reason.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(x.reason)}});
     }
     j["landmark_distances"] = d;
+    if (catalog) {
+      nlohmann::ordered_json c;
+      c["bone"] = options.bone;
+      c["side"] = morpho::to_string(side);
+      c["sex"] = morpho::to_string(sex);
+      const morpho::CatalogFrame& f = catalog->frame;
+      c["frame"] = {{"proximal_decided", f.proximal_decided},
+                    {"proximal_rule", f.proximal_rule},
+                    {"long_axis", vector_json(f.long_axis)},
+                    {"ml_axis", f.ml_axis ? vector_json(*f.ml_axis) : nlohmann::ordered_json(nullptr)},
+                    {"ml_rule", f.ml_rule},
+                    {"axial_length_mm", f.axial_length_mm}};
+      c["reference"] = population ? nlohmann::ordered_json({{"path", population->path()},
+                                                            {"rows", population->n_rows()},
+                                                            {"group", group_name(sex, side)}})
+                                  : nlohmann::ordered_json(nullptr);
+      nlohmann::ordered_json list = nlohmann::ordered_json::array();
+      for (std::size_t i = 0; i < entries.size(); ++i) {
+        const morpho::CatalogMeasurement& x = catalog->measurements[i];
+        nlohmann::ordered_json e;
+        e["id"] = x.id;
+        e["name"] = x.name;
+        e["value_mm"] = null_or(x.value_mm);
+        e["unit"] = x.unit;
+        e["method"] = x.method;
+        e["definition"] = x.definition;
+        e["goldman_column"] = x.goldman_column.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(x.goldman_column);
+        e["goldman_note"] = entries[i].goldman_note.empty() ? nlohmann::ordered_json(nullptr)
+                                                             : nlohmann::ordered_json(entries[i].goldman_note);
+        e["reason"] = x.reason.empty() ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(x.reason);
+        if (population) {
+          const Placed& p = placed[i];
+          if (p.comparison) {
+            const morpho::ReferenceComparison& r = *p.comparison;
+            e["reference"] = {{"column", p.column},      {"n", r.stats.n},
+                              {"mean_mm", r.stats.mean_mm}, {"sd_mm", r.stats.sd_mm},
+                              {"z", r.z},                 {"percentile", r.percentile},
+                              {"implausible", r.implausible}};
+          } else {
+            e["reference"] = nullptr;
+            e["reference_reason"] = p.reason;
+          }
+        }
+        list.push_back(e);
+      }
+      c["measurements"] = list;
+      j["catalog"] = c;
+    }
     nlohmann::ordered_json list = nlohmann::ordered_json::array();
     for (const Diagnostic& x : diagnostics) list.push_back({{"code", x.code}, {"message", x.message}});
     j["diagnostics"] = list;
@@ -196,6 +336,32 @@ void run_measure(const MeasureCliOptions& options) {
   for (const auto& x : distances) {
     std::cout << "  " << x.from << " - " << x.to << "  "
               << (x.distance_mm ? fixed(*x.distance_mm, 2) + " mm" : "n/a: " + x.reason) << '\n';
+  }
+  if (catalog) {
+    const morpho::CatalogFrame& f = catalog->frame;
+    std::cout << "  catalog: " << options.bone << ", side " << morpho::to_string(side) << "; proximal end: "
+              << f.proximal_rule << "; ML axis: " << f.ml_rule << '\n';
+    if (population) {
+      std::cout << "  reference: " << population->path() << " (" << population->n_rows() << " individuals; "
+                << group_name(sex, side) << ")\n";
+    }
+    for (std::size_t i = 0; i < entries.size(); ++i) {
+      const morpho::CatalogMeasurement& x = catalog->measurements[i];
+      std::string line = "    " + x.id;
+      line.resize(std::max<std::size_t>(line.size() + 1, 38), ' ');
+      if (x.value_mm) {
+        line += fixed(*x.value_mm, 2) + " " + x.unit;
+        if (population && placed[i].comparison) {
+          const morpho::ReferenceComparison& r = *placed[i].comparison;
+          line += "  z " + fixed(r.z, 2) + ", percentile " + fixed(r.percentile, 1) + " (" + placed[i].column +
+                  ", n " + std::to_string(r.stats.n) + ", mean " + fixed(r.stats.mean_mm, 1) + ", sd " +
+                  fixed(r.stats.sd_mm, 1) + ")" + (r.implausible ? "  IMPLAUSIBLE" : "");
+        }
+      } else {
+        line += "n/a: " + x.reason;
+      }
+      std::cout << line << '\n';
+    }
   }
   for (const Diagnostic& x : diagnostics) std::cout << "  note: " << x.message << " [" << x.code << "]\n";
 }
@@ -231,6 +397,13 @@ void add_morpho_measure(CLI::App& app) {
                       "Radius around --head-landmark whose vertices the sphere is fitted to [mm]")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  command->add_option("--bone", options->bone,
+                      "femur, tibia or humerus: report that bone's osteometric catalog (docs/morpho.md, Catalog)");
+  command->add_option("--side", options->side, "L or R: the side of the bone (picks the Goldman column; needs --bone)");
+  command->add_option("--sex", options->sex, "F or M: the reference group's sex (both when not given; needs --bone)");
+  command->add_option("--reference", options->reference,
+                      "Goldman.csv: z-score and percentile of each catalog value in the Goldman Osteometric Data Set "
+                      "(e.g. ../shared/data/osteometry/Goldman.csv; needs --bone)");
   command->callback([options] { run_measure(*options); });
 }
 

@@ -10,6 +10,8 @@ osteon_add_library(morpho
     src/pose.cpp
     src/measurements.cpp
     src/sphere_fit.cpp
+    src/catalog.cpp
+    src/reference_population.cpp
   PUBLIC_DEPS osteon::core
   # metrics: mass properties decide whether a mesh bounds a volume (pose); Ceres: sphere fit.
   PRIVATE_DEPS nlohmann_json::nlohmann_json osteon::metrics Ceres::ceres)

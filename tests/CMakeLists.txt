@@ -125,6 +125,16 @@ osteon_add_test_executable(osteon_morpho_pose_tests
   DEPS osteon::morpho osteon::metrics osteon::sim osteon::core nlohmann_json::nlohmann_json)
 add_dependencies(osteon_morpho_pose_tests osteon)
 
+# Morphometrics: the osteometric catalog, the Goldman reference population and
+# `osteon morpho measure --bone` (real bones and Goldman.csv from ../shared/data; skipped without).
+osteon_add_test_executable(osteon_morpho_catalog_tests
+  SOURCES
+    morpho/catalog_test.cpp
+    morpho/reference_population_test.cpp
+    morpho/cli_catalog_test.cpp
+  DEPS osteon::morpho osteon::sim osteon::core nlohmann_json::nlohmann_json)
+add_dependencies(osteon_morpho_catalog_tests osteon)
+
 # Morphometrics: landmark files (its CLI tests run the osteon executable).
 osteon_add_test_executable(osteon_morpho_tests
   SOURCES
