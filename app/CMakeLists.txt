@@ -5,6 +5,7 @@ configure_file(build_info.h.in "${CMAKE_CURRENT_BINARY_DIR}/generated/build_info
 add_executable(osteon
   main.cpp
   cli_common.cpp
+  cli_provenance.cpp
   json_fields.cpp
   cmd_align.cpp
   cmd_clean.cpp

@@ -38,6 +38,7 @@
 
 #include "build_info.h"
 #include "cli.h"
+#include "cli_provenance.h"
 #include "json_fields.h"
 #include "osteon/core/atomic_file.h"
 #include "osteon/core/error.h"
@@ -45,6 +46,7 @@
 #include "osteon/core/io.h"
 #include "osteon/core/landmarks.h"
 #include "osteon/core/topology.h"
+#include "osteon/recon/parameters.h"
 #include "osteon/recon/pipeline.h"
 
 namespace osteon::cli {
@@ -54,132 +56,19 @@ namespace fs = std::filesystem;
 using ojson = nlohmann::ordered_json;
 using json = nlohmann::json;
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDegPerRad = 180.0 / kPi;
+// The parameter table lives in the recon library (osteon/recon/parameters.h), shared with the
+// sample manifests of osteon run; these names keep this file's vocabulary.
+using Settings = recon::ParameterSettings;
+using Field = recon::ParameterInfo;
+using Kind = recon::ParameterKind;
+using BadValue = recon::BadParameterValue;
+using recon::rotation_deg;
 
-// Everything a parameter can set: the pipeline's options and the input unit.
-struct Settings {
-  recon::PipelineOptions pipeline;
-  std::string unit = "mm";
-};
-
-// A parameter's value of the wrong type or range: what was expected ("a number > 0").
-struct BadValue {
-  std::string expected;
-};
-
-enum class Kind { Number, Integer, Unsigned, Bool, Text, Special };
-
-// One parameter: its JSON name, its flag (if any), how to read and write it.
-struct Field {
-  std::string section, key;  // JSON name section.key ("" section: top level)
-  std::string flag;          // "" : --config / --from only
-  Kind kind = Kind::Number;
-  bool flag_sets = false;    // Kind::Bool with a flag: the value the flag sets
-  std::string help;
-  std::string member;        // the library option it sets (to translate library messages)
-  std::function<ojson(const Settings&)> get;
-  std::function<void(Settings&, const json&)> set;  // throws BadValue
-  std::string name() const { return section.empty() ? key : section + "." + key; }
-};
-
-double as_number(const json& v) {
-  if (!v.is_number() || !std::isfinite(v.get<double>())) throw BadValue{"a finite number"};
-  return v.get<double>();
-}
-std::int64_t as_integer(const json& v) {
-  if (v.is_number_unsigned() && v.get<std::uint64_t>() > static_cast<std::uint64_t>(INT64_MAX)) throw BadValue{"an integer"};
-  if (v.is_number_integer()) return v.get<std::int64_t>();
-  if (v.is_number_float()) {
-    const double x = v.get<double>();
-    if (std::isfinite(x) && x == std::floor(x) && std::abs(x) < 9e15) return static_cast<std::int64_t>(x);
-  }
-  throw BadValue{"an integer"};
-}
-std::uint64_t as_unsigned(const json& v) {
-  if (v.is_number_unsigned()) return v.get<std::uint64_t>();
-  if (v.is_number_integer() && v.get<std::int64_t>() >= 0) return static_cast<std::uint64_t>(v.get<std::int64_t>());
-  throw BadValue{"an integer in [0, 2^64)"};
-}
-bool as_bool(const json& v) {
-  if (!v.is_boolean()) throw BadValue{"true or false"};
-  return v.get<bool>();
-}
-
-template <class T>
-Kind kind_of() {
-  if constexpr (std::is_same_v<T, bool>) return Kind::Bool;
-  else if constexpr (std::is_floating_point_v<T>) return Kind::Number;
-  else if constexpr (std::is_same_v<T, std::uint64_t>) return Kind::Unsigned;
-  else return Kind::Integer;
-}
-
-template <class T>
-T as(const json& v) {
-  if constexpr (std::is_same_v<T, bool>) return as_bool(v);
-  else if constexpr (std::is_floating_point_v<T>) return as_number(v);
-  else if constexpr (std::is_same_v<T, std::uint64_t>) return as_unsigned(v);
-  else {
-    const std::int64_t x = as_integer(v);
-    if (x < static_cast<std::int64_t>(std::numeric_limits<T>::min()) || x > static_cast<std::int64_t>(std::numeric_limits<T>::max()))
-      throw BadValue{"an integer in range"};
-    return static_cast<T>(x);
-  }
-}
-
-// A field of one stage's options struct (o.*sub).*m.
-template <class S, class T>
-Field stage_field(std::string section, std::string key, std::string flag, std::string help, S recon::PipelineOptions::*sub,
-                  T S::*m, std::string member = "") {
-  Field f;
-  f.section = std::move(section);
-  f.key = std::move(key);
-  f.flag = std::move(flag);
-  f.kind = kind_of<T>();
-  f.help = std::move(help);
-  f.member = member.empty() ? f.key : member;
-  f.get = [sub, m](const Settings& s) { return ojson((s.pipeline.*sub).*m); };
-  f.set = [sub, m](Settings& s, const json& v) { (s.pipeline.*sub).*m = as<T>(v); };
-  return f;
-}
-
-// A field of PipelineOptions itself.
-template <class T>
-Field top_field(std::string section, std::string key, std::string flag, std::string help, T recon::PipelineOptions::*m,
-                std::string member = "") {
-  Field f;
-  f.section = std::move(section);
-  f.key = std::move(key);
-  f.flag = std::move(flag);
-  f.kind = kind_of<T>();
-  f.help = std::move(help);
-  f.member = member.empty() ? f.key : member;
-  f.get = [m](const Settings& s) { return ojson(s.pipeline.*m); };
-  f.set = [m](Settings& s, const json& v) { s.pipeline.*m = as<T>(v); };
-  return f;
-}
-
-// An angle kept in radians by the library and given in degrees here, in (0, max_deg) or (0, max_deg].
-template <class S>
-Field angle_field(std::string section, std::string key, std::string flag, std::string help, S recon::PipelineOptions::*sub,
-                  double S::*m, std::string member, double max_deg, bool max_included) {
-  Field f = stage_field(std::move(section), std::move(key), std::move(flag), std::move(help), sub, m, std::move(member));
-  f.get = [sub, m](const Settings& s) { return ojson((s.pipeline.*sub).*m * kDegPerRad); };
-  f.set = [sub, m, max_deg, max_included](Settings& s, const json& v) {
-    const double deg = as_number(v);
-    if (!(deg > 0 && (deg < max_deg || (max_included && deg == max_deg)))) {
-      char text[64];
-      std::snprintf(text, sizeof text, "an angle in (0, %g%s degrees", max_deg, max_included ? "]" : ")");
-      throw BadValue{text};
-    }
-    (s.pipeline.*sub).*m = (max_included && deg == max_deg && max_deg == 180) ? kPi : deg / kDegPerRad;
-  };
-  return f;
-}
-
-Field bool_flag(Field f, bool flag_sets) {
-  f.flag_sets = flag_sets;
-  return f;
+const std::vector<Field>& fields() { return recon::parameter_list(); }
+Settings default_settings() { return recon::default_parameter_settings(); }
+ojson parameters_object(const Settings& s) { return ojson::parse(recon::parameters_json(s)); }
+void apply_parameters(Settings& s, const json& source, const std::string& origin) {
+  recon::apply_parameters_json(s, source.dump(), origin);
 }
 
 std::string number_text(double value) {
@@ -197,275 +86,6 @@ recon::LevelOfDetail parse_lod(const std::string& spec) {
   }
 }
 
-const std::vector<Field>& fields() {
-  using PO = recon::PipelineOptions;
-  using CO = recon::CleanOptions;
-  using IO = recon::IcpOptions;
-  using KO = recon::CoarseAlignOptions;
-  using OO = recon::OutlierOptions;
-  static const std::vector<Field> list = [] {
-    std::vector<Field> f;
-    // Top level.
-    {
-      Field unit;
-      unit.key = "unit";
-      unit.flag = "--unit";
-      unit.kind = Kind::Text;
-      unit.help = "Length unit of the scans' and landmark files' coordinates: um, mm, cm or m (scaled to mm on read)";
-      unit.get = [](const Settings& s) { return ojson(s.unit); };
-      unit.set = [](Settings& s, const json& v) {
-        if (!v.is_string() || !parse_length_unit(v.get<std::string>())) throw BadValue{"one of um, mm, cm, m"};
-        s.unit = v.get<std::string>();
-      };
-      f.push_back(unit);
-    }
-    f.push_back(top_field("", "seed", "--seed", "Seed of every randomized stage (RANSAC, coarse alignment, remeshing)",
-                          &PO::seed));
-    f.push_back(top_field("", "threads", "--threads", "Worker threads, 0: all cores (results do not depend on it)",
-                          &PO::threads));
-    // Clean.
-    f.push_back(bool_flag(top_field("clean", "enabled", "--no-clean", "Take the passes as already clean", &PO::clean), false));
-    {
-      Field box;
-      box.section = "clean";
-      box.key = "crop_box_mm";
-      box.kind = Kind::Special;
-      box.member = "crop_box";
-      box.get = [](const Settings& s) {
-        const auto& b = s.pipeline.clean_options.crop_box;
-        if (!b) return ojson(nullptr);
-        return ojson{b->min_mm.x(), b->min_mm.y(), b->min_mm.z(), b->max_mm.x(), b->max_mm.y(), b->max_mm.z()};
-      };
-      box.set = [](Settings& s, const json& v) {
-        if (v.is_null()) {
-          s.pipeline.clean_options.crop_box.reset();
-          return;
-        }
-        if (!v.is_array() || v.size() != 6) throw BadValue{"null or [xmin, ymin, zmin, xmax, ymax, zmax] [mm]"};
-        recon::CropBox b;
-        for (int i = 0; i < 3; ++i) {
-          b.min_mm[i] = as_number(v[static_cast<std::size_t>(i)]);
-          b.max_mm[i] = as_number(v[static_cast<std::size_t>(i + 3)]);
-        }
-        s.pipeline.clean_options.crop_box = b;
-      };
-      f.push_back(box);
-    }
-    f.push_back(bool_flag(stage_field("clean", "remove_slab", "--no-slab", "Skip the support plane and plasticine rules",
-                                      &PO::clean_options, &CO::remove_slab), false));
-    f.push_back(stage_field("clean", "plane_threshold_mm", "--plane-threshold-mm", "RANSAC and refinement inlier distance [mm], > 0",
-                            &PO::clean_options, &CO::plane_threshold_mm));
-    f.push_back(stage_field("clean", "ransac_max_iterations", "--ransac-max-iterations", "RANSAC iteration cap, >= 1",
-                            &PO::clean_options, &CO::ransac_max_iterations));
-    f.push_back(stage_field("clean", "ransac_probability", "--ransac-probability", "RANSAC confidence, in (0, 1)",
-                            &PO::clean_options, &CO::ransac_probability));
-    f.push_back(stage_field("clean", "ransac_max_points", "--ransac-max-points", "RANSAC runs on at most this many points, >= 3",
-                            &PO::clean_options, &CO::ransac_max_points));
-    f.push_back(stage_field("clean", "slab_margin_mm", "--slab-margin-mm", "Points lower than this above the support are slab [mm], >= 0",
-                            &PO::clean_options, &CO::slab_margin_mm));
-    f.push_back(stage_field("clean", "min_slab_fraction", "--min-slab-fraction", "Least share of the points on the support plane, in [0, 1]",
-                            &PO::clean_options, &CO::min_slab_fraction));
-    f.push_back(stage_field("clean", "min_footprint_fraction", "--min-footprint-fraction",
-                            "Least share of the points off the plane over its inliers, in [0, 1]", &PO::clean_options,
-                            &CO::min_footprint_fraction));
-    f.push_back(bool_flag(stage_field("clean", "remove_plasticine", "--no-plasticine", "Skip the plasticine rule",
-                                      &PO::clean_options, &CO::remove_plasticine), false));
-    f.push_back(stage_field("clean", "foot_height_mm", "--foot-height-mm", "Top of the blob-foot band [mm], > --slab-margin-mm",
-                            &PO::clean_options, &CO::foot_height_mm));
-    f.push_back(stage_field("clean", "min_foot_points", "--min-foot-points", "Least points in a blob foot, >= 1",
-                            &PO::clean_options, &CO::min_foot_points));
-    f.push_back(stage_field("clean", "growth_radius_mm", "--growth-radius-mm", "Neighbourhood of the plasticine growth [mm], > 0",
-                            &PO::clean_options, &CO::growth_radius_mm));
-    f.push_back(angle_field("clean", "smooth_angle_deg", "--smooth-angle-deg", "Growth always crosses normals this close [deg]",
-                            &PO::clean_options, &CO::smooth_angle_rad, "smooth_angle_rad", 180, false));
-    f.push_back(angle_field("clean", "convex_angle_deg", "--convex-angle-deg", "Growth crosses convex bends up to this [deg]",
-                            &PO::clean_options, &CO::convex_angle_rad, "convex_angle_rad", 180, false));
-    f.push_back(stage_field("clean", "max_plasticine_height_mm", "--max-plasticine-height-mm", "Growth ceiling [mm], > --foot-height-mm",
-                            &PO::clean_options, &CO::max_plasticine_height_mm));
-    f.push_back(stage_field("clean", "max_blob_fraction", "--max-blob-fraction", "A larger grown region has leaked and is kept, in (0, 1]",
-                            &PO::clean_options, &CO::max_blob_fraction));
-    f.push_back(stage_field("clean", "cluster_tolerance_mm", "--cluster-tolerance-mm", "Euclidean cluster distance [mm], > 0",
-                            &PO::clean_options, &CO::cluster_tolerance_mm));
-    f.push_back(stage_field("clean", "min_cluster_fraction", "--min-cluster-fraction",
-                            "Clusters smaller than this share of the largest are removed, in [0, 1]", &PO::clean_options,
-                            &CO::min_cluster_fraction));
-    f.push_back(stage_field("clean", "min_bone_points", "--min-bone-points", "Fail with 'no bone found' below this, >= 1",
-                            &PO::clean_options, &CO::min_bone_points));
-    // Landmarks.
-    f.push_back(stage_field("landmarks", "min_distance_from_line_mm", "", "", &PO::landmark_options,
-                            &recon::LandmarkAlignOptions::min_distance_from_line_mm));
-    // Coarse alignment (without landmarks or --initial).
-    f.push_back(stage_field("coarse", "voxel_mm", "--coarse-voxel-mm", "Coarse alignment voxel [mm], >= 0; 0: automatic",
-                            &PO::coarse_options, &KO::voxel_mm));
-    f.push_back(stage_field("coarse", "normal_radius_mm", "", "", &PO::coarse_options, &KO::normal_radius_mm));
-    f.push_back(stage_field("coarse", "feature_radius_mm", "", "", &PO::coarse_options, &KO::feature_radius_mm));
-    f.push_back(stage_field("coarse", "max_iterations", "--coarse-max-iterations", "Coarse alignment RANSAC iterations, >= 1",
-                            &PO::coarse_options, &KO::max_iterations));
-    f.push_back(stage_field("coarse", "inlier_distance_mm", "", "", &PO::coarse_options, &KO::inlier_distance_mm));
-    f.push_back(stage_field("coarse", "target_points", "", "", &PO::coarse_options, &KO::target_points));
-    f.push_back(stage_field("coarse", "edge_similarity", "", "", &PO::coarse_options, &KO::edge_similarity));
-    f.push_back(stage_field("coarse", "min_overlap_fraction", "", "", &PO::coarse_options, &KO::min_overlap_fraction));
-    f.push_back(stage_field("coarse", "ambiguity_ratio", "", "", &PO::coarse_options, &KO::ambiguity_ratio));
-    f.push_back(stage_field("coarse", "distinct_rotation_deg", "", "", &PO::coarse_options, &KO::distinct_rotation_deg));
-    f.push_back(stage_field("coarse", "distinct_distance_mm", "", "", &PO::coarse_options, &KO::distinct_distance_mm));
-    f.push_back(stage_field("coarse", "n_hypotheses", "", "", &PO::coarse_options, &KO::n_hypotheses));
-    // ICP.
-    f.push_back(stage_field("icp", "max_correspondence_distance_mm", "--max-distance-mm",
-                            "ICP: pairs farther apart are not correspondences [mm], > 0", &PO::icp_options,
-                            &IO::max_correspondence_distance_mm));
-    f.push_back(angle_field("icp", "max_normal_angle_deg", "--max-normal-angle-deg",
-                            "ICP: reject pairs whose normals differ by more [deg], in (0, 180]", &PO::icp_options,
-                            &IO::max_normal_angle_rad, "max_normal_angle_rad", 180, true));
-    f.push_back(stage_field("icp", "max_tangential_distance_mm", "", "", &PO::icp_options, &IO::max_tangential_distance_mm));
-    f.push_back(bool_flag(stage_field("icp", "symmetric_normals", "--no-symmetric-normals",
-                                      "ICP: residuals along the fixed normal only", &PO::icp_options, &IO::symmetric_normals),
-                          false));
-    f.push_back(stage_field("icp", "trim_fraction", "--trim-fraction", "ICP: worst share of the pairs dropped, in [0, 0.9]",
-                            &PO::icp_options, &IO::trim_fraction));
-    {
-      Field loss;
-      loss.section = "icp";
-      loss.key = "loss";
-      loss.flag = "--loss";
-      loss.kind = Kind::Text;
-      loss.help = "ICP robust loss: l2, huber or tukey";
-      loss.get = [](const Settings& s) { return ojson(std::string(recon::to_string(s.pipeline.icp_options.loss))); };
-      loss.set = [](Settings& s, const json& v) {
-        const std::string name = v.is_string() ? v.get<std::string>() : "";
-        if (name == "l2") s.pipeline.icp_options.loss = recon::IcpLoss::L2;
-        else if (name == "huber") s.pipeline.icp_options.loss = recon::IcpLoss::Huber;
-        else if (name == "tukey") s.pipeline.icp_options.loss = recon::IcpLoss::Tukey;
-        else throw BadValue{"one of l2, huber, tukey"};
-      };
-      f.push_back(loss);
-    }
-    f.push_back(stage_field("icp", "loss_k", "", "", &PO::icp_options, &IO::loss_k));
-    f.push_back(stage_field("icp", "min_robust_scale_mm", "", "", &PO::icp_options, &IO::min_robust_scale_mm));
-    f.push_back(stage_field("icp", "moving_step", "--moving-step", "ICP: use every k-th moving point, >= 1", &PO::icp_options,
-                            &IO::moving_step));
-    f.push_back(stage_field("icp", "rotation_tolerance_rad", "", "", &PO::icp_options, &IO::rotation_tolerance_rad));
-    f.push_back(stage_field("icp", "translation_tolerance_mm", "", "", &PO::icp_options, &IO::translation_tolerance_mm));
-    f.push_back(stage_field("icp", "max_iterations", "--max-iterations", "ICP iteration cap, >= 1; reaching it is a failure",
-                            &PO::icp_options, &IO::max_iterations));
-    f.push_back(stage_field("icp", "min_overlap_fraction", "", "", &PO::icp_options, &IO::min_overlap_fraction));
-    f.push_back(stage_field("icp", "min_inliers", "", "", &PO::icp_options, &IO::min_inliers));
-    // Statistical outlier filter.
-    f.push_back(bool_flag(top_field("outliers", "enabled", "--no-outlier-filter", "Skip the statistical outlier filter",
-                                    &PO::filter_outliers), false));
-    f.push_back(stage_field("outliers", "k", "--outlier-k", "Outlier filter: neighbours per point, >= 1", &PO::outlier_options,
-                            &OO::k));
-    f.push_back(stage_field("outliers", "alpha", "--outlier-alpha", "Outlier filter: remove beyond mean + alpha SD, >= 0",
-                            &PO::outlier_options, &OO::alpha));
-    // Poisson.
-    f.push_back(bool_flag(top_field("poisson", "enabled", "--no-poisson",
-                                    "Stop after the filter: no Poisson surface, no levels of detail", &PO::reconstruct),
-                          false));
-    f.push_back(stage_field("poisson", "depth", "--depth", "Poisson octree depth", &PO::poisson_options,
-                            &recon::PoissonOptions::depth));
-    f.push_back(stage_field("poisson", "scale", "--poisson-scale", "Poisson bounding cube over the cloud's box, > 1",
-                            &PO::poisson_options, &recon::PoissonOptions::scale));
-    f.push_back(bool_flag(stage_field("poisson", "linear_fit", "--linear-fit", "Poisson: linear interpolation of the iso-surface",
-                                      &PO::poisson_options, &recon::PoissonOptions::linear_fit),
-                          true));
-    f.push_back(stage_field("poisson", "deterministic", "", "", &PO::poisson_options, &recon::PoissonOptions::deterministic));
-    f.push_back(stage_field("poisson", "unsupported_distance_mm", "--unsupported-distance-mm",
-                            "Surface farther than this from every scan point is flagged unsupported [mm]",
-                            &PO::poisson_options, &recon::PoissonOptions::unsupported_distance_mm));
-    // Remeshing.
-    f.push_back(top_field("remesh", "min_angle_deg", "--min-angle-deg", "Delaunay refinement's least triangle angle [deg]",
-                          &PO::remesh_min_angle_deg));
-    f.push_back(top_field("remesh", "max_vertices", "", "", &PO::remesh_max_vertices));
-    {
-      Field levels;
-      levels.section = "remesh";
-      levels.key = "levels";
-      levels.kind = Kind::Special;
-      levels.get = [](const Settings& s) {
-        ojson all = ojson::array();
-        for (const recon::LevelOfDetail& l : s.pipeline.levels_of_detail)
-          all.push_back({{"edge_length_mm", l.edge_length_mm}, {"distance_mm", l.distance_mm}});
-        return all;
-      };
-      levels.set = [](Settings& s, const json& v) {
-        const BadValue bad{"an array of {\"edge_length_mm\": > 0, \"distance_mm\": > 0}"};
-        if (!v.is_array()) throw bad;
-        std::vector<recon::LevelOfDetail> given;
-        for (const json& e : v) {
-          if (!e.is_object() || !e.contains("edge_length_mm") || !e.contains("distance_mm") || e.size() != 2) throw bad;
-          recon::LevelOfDetail l;
-          l.edge_length_mm = as_number(e["edge_length_mm"]);
-          l.distance_mm = as_number(e["distance_mm"]);
-          if (!(l.edge_length_mm > 0 && l.distance_mm > 0)) throw bad;
-          given.push_back(l);
-        }
-        s.pipeline.levels_of_detail = given;
-      };
-      f.push_back(levels);
-    }
-    return f;
-  }();
-  return list;
-}
-
-// The default parameters of osteon recon (the library's, except one level of detail).
-Settings default_settings() {
-  Settings s;
-  s.pipeline.levels_of_detail = {recon::LevelOfDetail{1.0, 0.1}};
-  return s;
-}
-
-ojson parameters_json(const Settings& s) {
-  ojson j;
-  for (const Field& f : fields()) {
-    if (f.section.empty()) {
-      j[f.key] = f.get(s);
-    } else {
-      j[f.section][f.key] = f.get(s);
-    }
-  }
-  return j;
-}
-
-// Sets the parameters that `source` (a JSON object shaped like parameters_json) holds; unknown
-// names and bad values are errors naming `origin` (the file) and the parameter.
-void apply_parameters(Settings& s, const json& source, const std::string& origin) {
-  if (!source.is_object()) throw FileError(origin, "", "parameters must be a JSON object (as provenance.json's \"parameters\")");
-  const auto find = [](const std::string& section, const std::string& key) -> const Field* {
-    for (const Field& f : fields())
-      if (f.section == section && f.key == key) return &f;
-    return nullptr;
-  };
-  const auto set = [&](const Field& f, const json& v) {
-    try {
-      f.set(s, v);
-    } catch (const BadValue& bad) {
-      throw FileError(origin, "", "parameter " + f.name() + " must be " + bad.expected + ", got " + v.dump());
-    }
-  };
-  for (const auto& [name, value] : source.items()) {
-    if (name == "schema" || name == "comment") continue;
-    if (const Field* f = find("", name)) {
-      set(*f, value);
-      continue;
-    }
-    bool section_known = false;
-    for (const Field& f : fields()) section_known = section_known || f.section == name;
-    if (!section_known || !value.is_object()) {
-      std::string known;
-      for (const Field& f : fields()) {
-        const std::string top = f.section.empty() ? f.key : f.section;
-        if (known.find(top) == std::string::npos) known += (known.empty() ? "" : ", ") + top;
-      }
-      throw FileError(origin, "", "unknown parameter '" + name + "'" + (section_known ? " (a section: give an object)" : "") +
-                                      "; known: " + known);
-    }
-    for (const auto& [key, v] : value.items()) {
-      const Field* f = find(name, key);
-      if (!f) throw FileError(origin, "", "unknown parameter '" + name + "." + key + "' (docs/recon.md lists them)");
-      set(*f, v);
-    }
-  }
-}
 
 // A flag's text as the JSON value of its field; throws InvalidInput naming the flag.
 json flag_value(const Field& f, const std::string& text) {
@@ -538,207 +158,15 @@ ojson inputs_json(const std::vector<InputFile>& inputs, const std::string& role)
   return list;
 }
 
-ojson transform_json(const Eigen::Isometry3d& T) {
-  ojson rows = ojson::array();
-  for (int r = 0; r < 4; ++r) rows.push_back({T(r, 0), T(r, 1), T(r, 2), T(r, 3)});
-  return rows;
-}
-
-double rotation_deg(const Eigen::Isometry3d& T) { return Eigen::AngleAxisd(T.linear()).angle() * kDegPerRad; }
-
-ojson nullable(bool present, ojson value) { return present ? value : ojson(nullptr); }
-
-// One pass's entry in poses.json (deterministic: no timings).
 ojson pose_json(const recon::PassAlignment& a, std::size_t k, const InputFile& scan) {
-  ojson j;
-  j["pass"] = k + 1;
-  j["scan"] = scan.path;
-  j["sha256"] = scan.sha256;
-  j["source"] = a.source;
-  j["first_from_pass"] = transform_json(a.first_from_pass);
-  j["rotation_deg"] = rotation_deg(a.first_from_pass);
-  j["translation_mm"] = vector_json(a.first_from_pass.translation());
-  j["converged"] = a.converged;
-  j["initial_pose"] = transform_json(a.initial_pose);
-  if (a.landmarks) {
-    ojson l;
-    l["names"] = a.landmarks->names;
-    ojson residuals;
-    for (std::size_t i = 0; i < a.landmarks->names.size(); ++i)
-      residuals[a.landmarks->names[i]] = a.landmarks->residuals_mm[static_cast<Eigen::Index>(i)];
-    l["residuals_mm"] = residuals;
-    l["rms_mm"] = a.landmarks->rms_mm;
-    l["max_mm"] = a.landmarks->max_mm;
-    l["only_in_pass"] = a.landmarks->only_in_moving;
-    l["only_in_first"] = a.landmarks->only_in_fixed;
-    j["landmarks"] = l;
-  } else {
-    j["landmarks"] = nullptr;
-  }
-  if (a.coarse) {
-    j["coarse"] = {{"converged", a.coarse->converged},
-                   {"inlier_fraction", a.coarse->inlier_fraction},
-                   {"rms_mm", a.coarse->rms_mm},
-                   {"voxel_mm", a.coarse->voxel_mm},
-                   {"second_inlier_fraction", a.coarse->second_inlier_fraction}};
-  } else {
-    j["coarse"] = nullptr;
-  }
-  if (a.icp) {
-    j["icp"] = {{"converged", a.icp->converged},      {"iterations", a.icp->iterations},
-                {"rms_mm", a.icp->rms_mm},            {"overlap_fraction", a.icp->overlap_fraction},
-                {"n_inliers", a.icp->n_inliers},      {"n_moving_used", a.icp->n_moving_used},
-                {"robust_scale_mm", a.icp->robust_scale_mm}};
-  } else {
-    j["icp"] = nullptr;
-  }
-  return j;
+  return ojson::parse(recon::pose_json(a, k, {scan.path, scan.sha256}));
 }
 
-// The per-stage results (recon.json's and provenance.json's "stages"); timings apart.
 ojson stages_json(const recon::PipelineOptions& o, const recon::PipelineResult& r, const std::vector<InputFile>& scans) {
-  ojson j;
-  ojson clean = ojson::array();
-  for (std::size_t k = 0; k < r.clean.size(); ++k) {
-    const recon::CleanResult& c = r.clean[k];
-    ojson by_rule;
-    for (int rule = 1; rule < recon::kCleanRuleCount; ++rule)
-      by_rule[std::string(recon::to_string(static_cast<recon::CleanRule>(rule)))] = c.n_by_rule[static_cast<std::size_t>(rule)];
-    clean.push_back({{"pass", k + 1},
-                     {"scan", scans[k].path},
-                     {"input", c.n_input},
-                     {"kept", c.n_kept},
-                     {"removed", c.n_input - c.n_kept},
-                     {"removed_by", by_rule},
-                     {"slab_found", c.slab_found},
-                     {"slab_rms_mm", nullable(c.slab_found, c.slab_rms_mm)},
-                     {"blobs", c.blobs.size()},
-                     {"clusters", c.n_clusters}});
-  }
-  j["clean"] = o.clean ? clean : ojson(nullptr);
-  ojson align = ojson::array();
-  for (std::size_t k = 0; k < r.alignment.size(); ++k) {
-    if (k > 0 && r.alignment[k].source.empty()) break;  // not reached (an earlier pass failed)
-    align.push_back(pose_json(r.alignment[k], k, scans[k]));
-  }
-  j["align"] = align;
-  j["merge"] = {{"points", r.merged.n_points()}, {"per_pass", r.merged_pass_sizes}};
-  if (r.outliers) {
-    j["filter"] = {{"input", r.outliers->n_input},
-                   {"kept", r.outliers->n_kept},
-                   {"removed", r.outliers->n_removed},
-                   {"statistic_mean_mm", r.outliers->statistic_mean_mm},
-                   {"statistic_sd_mm", r.outliers->statistic_sd_mm},
-                   {"threshold_mm", r.outliers->threshold_mm}};
-  } else {
-    j["filter"] = nullptr;
-  }
-  const auto mesh_json = [](const TriMesh& mesh) {
-    const MeshTopology t = mesh_topology(mesh);
-    return ojson{{"vertices", mesh.n_vertices()},
-                 {"faces", mesh.n_faces()},
-                 {"closed", t.is_closed},
-                 {"boundary_edges", t.n_boundary_edges},
-                 {"components", t.n_components}};
-  };
-  if (r.poisson) {
-    ojson p = mesh_json(r.poisson->mesh);
-    p["unsupported_vertices"] = r.poisson->unsupported_vertices;
-    p["unsupported_area_share"] = r.poisson->unsupported_area_share;
-    p["unsupported_distance_mm"] = r.poisson->unsupported_distance_mm;
-    p["area_mm2"] = r.poisson->area_mm2;
-    p["cell_width_mm"] = r.poisson->cell_width_mm;
-    p["median_spacing_mm"] = r.poisson->median_spacing_mm;
-    p["input_points"] = r.poisson->n_input_points;
-    j["poisson"] = p;
-  } else {
-    j["poisson"] = nullptr;
-  }
-  ojson levels = ojson::array();
-  for (std::size_t i = 0; i < r.levels.size(); ++i) {
-    ojson l = {{"level", i + 1},
-               {"edge_length_mm", o.levels_of_detail[i].edge_length_mm},
-               {"distance_mm", o.levels_of_detail[i].distance_mm}};
-    l.update(mesh_json(r.levels[i].mesh));
-    const recon::RemeshResult& m = r.levels[i];
-    l["ok"] = m.ok;
-    l["failure"] = m.ok ? ojson(nullptr) : ojson(m.failure);
-    l["engine"] = m.engine;
-    l["genus"] = m.genus;
-    l["min_angle_deg"] = m.min_angle_deg;
-    l["share_angles_at_least_30"] = m.share_angles_at_least_30;
-    l["mean_edge_mm"] = m.mean_edge_mm;
-    l["max_vertex_distance_mm"] = m.max_vertex_distance_mm;
-    l["max_circumcentre_distance_mm"] = m.max_circumcentre_distance_mm;
-    l["file"] = recon::level_of_detail_stem(o.levels_of_detail[i]) + ".ply";
-    levels.push_back(l);
-  }
-  j["levels"] = levels;
-  return j;
+  std::vector<recon::PassFile> files;
+  for (const InputFile& s : scans) files.push_back({s.path, s.sha256});
+  return ojson::parse(recon::stages_json(o, r, files));
 }
-
-// "Eigen 3.4.0\nPCL 1.13.0..." as {"Eigen": "3.4.0", ...}.
-ojson library_versions() {
-  ojson j;
-  std::istringstream lines(OSTEON_DEPENDENCY_VERSIONS);
-  for (std::string line; std::getline(lines, line);) {
-    const std::size_t space = line.find(' ');
-    if (space == std::string::npos) continue;
-    j[line.substr(0, space)] = line.substr(space + 1);
-  }
-  return j;
-}
-
-// This process's command line, from /proc (the subcommand does not see main's argv).
-std::vector<std::string> command_line() {
-  std::ifstream in("/proc/self/cmdline", std::ios::binary);
-  std::vector<std::string> args;
-  for (std::string arg; std::getline(in, arg, '\0');) args.push_back(arg);
-  return args;
-}
-
-std::string shell_quoted(const std::vector<std::string>& args) {
-  std::string out;
-  for (const std::string& a : args) {
-    const bool plain = !a.empty() && a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-./:=,+@%") == std::string::npos;
-    std::string q = plain ? a : "'";
-    if (!plain) {
-      for (char c : a) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-      q += "'";
-    }
-    out += (out.empty() ? "" : " ") + q;
-  }
-  return out;
-}
-
-// Progress on stderr: a one-line bar on a terminal, plain log lines otherwise.
-class Progress {
- public:
-  explicit Progress(bool quiet) : quiet_(quiet), tty_(::isatty(2) == 1), start_(Clock::now()) {}
-  void operator()(std::string_view stage, double fraction) {
-    if (quiet_) return;
-    const int percent = static_cast<int>(std::floor(100.0 * fraction + 1e-9));
-    if (tty_) {
-      const int width = 30, filled = static_cast<int>(fraction * width);
-      std::cerr << "\r[" << std::string(static_cast<std::size_t>(filled), '#')
-                << std::string(static_cast<std::size_t>(width - filled), '.') << "] " << (percent < 100 ? " " : "")
-                << (percent < 10 ? " " : "") << percent << "% " << stage << "  (" << fixed(seconds_since(start_), 1)
-                << " s)\033[K" << (stage == "done" ? "\n" : "") << std::flush;
-    } else {
-      char head[32];
-      std::snprintf(head, sizeof head, "[%3d%%] ", percent);
-      std::cerr << "osteon recon: " << head << stage << " (" << fixed(seconds_since(start_), 1) << " s)\n";
-    }
-  }
-  // A failure ends the bar's line before the error message.
-  void interrupt() {
-    if (!quiet_ && tty_) std::cerr << '\n';
-  }
-
- private:
-  bool quiet_, tty_;
-  Clock::time_point start_;
-};
 
 std::string sha_of(const std::string& path) { return sha256_file_hex(path); }
 
@@ -810,7 +238,7 @@ void run_recon(ReconCommand& c) {
     if (!option || option->count() == 0) continue;
     const json value = f.kind == Kind::Bool ? json(f.flag_sets) : flag_value(f, c.flag_text[i]);
     try {
-      f.set(settings, value);
+      recon::set_parameter_json(settings, i, value.dump());
     } catch (const BadValue& bad) {
       throw InvalidInput(f.flag + " must be " + bad.expected + ", got '" + c.flag_text[i] + "'");
     }
@@ -850,7 +278,7 @@ void run_recon(ReconCommand& c) {
     static const std::vector<std::pair<std::string, std::string>> prefixes = {
         {"CleanOptions::", "clean"},       {"IcpOptions::", "icp"},         {"CoarseAlignOptions::", "coarse"},
         {"OutlierOptions::", "outliers"},  {"PoissonOptions::", "poisson"}, {"RemeshOptions::", "remesh"},
-        {"LandmarkAlignOptions::", "landmarks"}};
+        {"LandmarkAlignOptions::", "landmarks"}, {"SmoothOptions::", "smooth"}, {"NormalOptions::", "normals"}};
     for (const auto& [prefix, name] : prefixes)
       if (message.find(prefix) != std::string::npos) section = name;
     std::vector<std::pair<std::string, std::string>> names;
@@ -865,7 +293,8 @@ void run_recon(ReconCommand& c) {
     }
     return in_flag_terms(message,
                          {"CleanOptions::", "IcpOptions::", "OutlierOptions::", "CoarseAlignOptions::", "PoissonOptions::",
-                          "RemeshOptions::", "LandmarkAlignOptions::", "PipelineOptions::", "recon::run_pipeline: "},
+                          "RemeshOptions::", "LandmarkAlignOptions::", "SmoothOptions::", "NormalOptions::", "PipelineOptions::",
+                          "recon::run_pipeline: "},
                          names);
   };
   // The stage a diagnostic code ("recon.icp.no_overlap") belongs to.
@@ -960,6 +389,9 @@ void run_recon(ReconCommand& c) {
     outputs[key] = {{"path", out(name)}, {"sha256", sha_of(out(name))}};
   };
   const std::string frame_note = "x, y, z in mm in the frame of pass 1 ('" + scans[0]->path + "')";
+  // The pipeline's smooth stage runs (and cloud.ply is written after it) when either step is on.
+  const bool smoothing = options.smooth_options.method != recon::SmoothMethod::None ||
+                         options.normal_options.method != recon::NormalMethod::Keep;
   const auto on_stage = [&](std::string_view stage, const recon::PipelineResult& r) {
     WriteOptions write;
     write.format = FileFormat::Ply;
@@ -974,8 +406,11 @@ void run_recon(ReconCommand& c) {
       p["passes"] = list;
       write_file_atomically(out("poses.json"), p.dump(2) + "\n");
       record("poses", "poses.json");
-    } else if (stage == "filter") {
-      write.comments = {"osteon recon: the cleaned passes aligned into pass 1, merged and filtered (the Poisson input)",
+    } else if ((stage == "filter" && !smoothing) || stage == "smooth") {
+      write.comments = {smoothing ? "osteon recon: the cleaned passes aligned into pass 1, merged, filtered, smoothed (" +
+                                        std::string(recon::to_string(options.smooth_options.method)) + ", normals " +
+                                        std::string(recon::to_string(options.normal_options.method)) + ") (the Poisson input)"
+                                  : "osteon recon: the cleaned passes aligned into pass 1, merged and filtered (the Poisson input)",
                         frame_note};
       write_point_cloud(out("cloud.ply"), r.cloud, write);
       record("cloud", "cloud.ply");
@@ -996,7 +431,7 @@ void run_recon(ReconCommand& c) {
     }
   };
 
-  Progress progress(c.quiet);
+  Progress progress(c.quiet, "osteon recon");
   recon::PipelineResult result;
   std::string failure, failed_stage = "clean";
   // What the finished stages gave, for the reports when a later stage throws (the results
@@ -1010,7 +445,8 @@ void run_recon(ReconCommand& c) {
     failed_stage = stage == "clean"  ? "align"
                    : stage == "align" ? "merge"
                    : stage == "merge" ? "filter"
-                   : stage == "filter" ? "poisson"
+                   : stage == "filter" ? (smoothing ? "smooth" : "poisson")
+                   : stage == "smooth" ? "poisson"
                                        : "remesh";
   };
   try {
@@ -1065,7 +501,7 @@ void run_recon(ReconCommand& c) {
   prov["inputs"] = {{"scans", inputs_json(inputs, "scan")},
                     {"landmarks", inputs_json(inputs, "landmarks")},
                     {"initial", inputs_json(inputs, "initial")}};
-  prov["parameters"] = parameters_json(settings);
+  prov["parameters"] = parameters_object(settings);
   prov["seed"] = options.seed;
   prov["threads"] = options.threads;
   prov["status"] = summary["status"];
@@ -1109,6 +545,19 @@ void run_recon(ReconCommand& c) {
   if (result.outliers) {
     std::cout << "  filter   " << result.outliers->n_removed << " outliers removed (mean neighbour distance > "
               << fixed(result.outliers->threshold_mm, 4) << " mm), " << result.outliers->n_kept << " kept\n";
+  }
+  if (result.smoothing) {
+    std::cout << "  smooth   " << recon::to_string(options.smooth_options.method) << ", " << result.smoothing->n_moved
+              << " points moved, mean " << fixed(result.smoothing->mean_displacement_mm, 4) << " mm, max "
+              << fixed(result.smoothing->max_displacement_mm, 4) << " mm\n";
+  }
+  if (result.normals && options.normal_options.method != recon::NormalMethod::Keep) {
+    std::cout << "  normals  " << recon::to_string(options.normal_options.method) << " (k " << options.normal_options.k
+              << "), oriented " << recon::to_string(options.normal_options.orientation);
+    if (std::isfinite(result.normals->mean_change_deg))
+      std::cout << ", mean change " << fixed(result.normals->mean_change_deg, 2) << " deg, "
+                << result.normals->n_changed_over_30_deg << " over 30 deg";
+    std::cout << (result.normals->flipped_outward ? ", all flipped outward" : "") << "\n";
   }
   if (result.poisson) {
     const MeshTopology t = mesh_topology(result.poisson->mesh);
@@ -1182,7 +631,8 @@ void add_recon(CLI::App& app) {
     if (f.kind == Kind::Bool) {
       c->flag_option[i] = command->add_flag(f.flag, f.help);
     } else {
-      const std::string shown = f.kind == Kind::Text ? f.get(defaults).get<std::string>() : f.get(defaults).dump();
+      const std::string shown = f.kind == Kind::Text ? json::parse(recon::parameter_value_json(defaults, i)).get<std::string>()
+                                                     : recon::parameter_value_json(defaults, i);
       c->flag_option[i] = command->add_option(f.flag, c->flag_text[i], f.help + " (default " + shown + ")");
     }
   }

@@ -72,6 +72,7 @@ osteon_add_test_executable(osteon_recon_tests
     recon/poisson_test.cpp
     recon/pipeline_test.cpp
     recon/remesh_test.cpp
+    recon/smooth_test.cpp
   # metrics only as the oracle of remesh_test.cpp (Metro deviation); recon never links it.
   DEPS osteon::recon osteon::metrics osteon::sim osteon::core TBB::tbb)
 

@@ -134,6 +134,8 @@ void check_options(const PipelineOptions& o, std::size_t n_passes) {
     }
   }
   if (o.filter_outliers) check_options(o.outlier_options);
+  check_options(o.smooth_options);
+  check_options(o.normal_options);
   if (o.threads < 0) throw InvalidInput("PipelineOptions::threads must be an integer >= 0, got " + std::to_string(o.threads));
   if (o.reconstruct) {
     PoissonOptions po = o.poisson_options;
@@ -179,7 +181,10 @@ PipelineResult run_pipeline(const std::vector<PointCloud>& passes, const Pipelin
                                                   static_cast<std::size_t>(options.threads));
   }
 
+  const bool smooth = options.smooth_options.method != SmoothMethod::None ||
+                      options.normal_options.method != NormalMethod::Keep;
   const int total = static_cast<int>((options.clean ? n : 0) + (n - 1) + 1 + (options.filter_outliers ? 1 : 0) +
+                                     (smooth ? 1 : 0) +
                                      (options.reconstruct ? 1 + options.levels_of_detail.size() : 0));
   Steps steps(progress, total);
   PipelineResult result;
@@ -333,6 +338,27 @@ PipelineResult run_pipeline(const std::vector<PointCloud>& passes, const Pipelin
     result.cloud = result.merged;
   }
   stage_done("filter");
+
+  // 4b. Smoothing, then the normals Poisson gets (re-estimated on the smoothed positions, or
+  // kept: the scanner's, or bilateral's updated ones), oriented outward.
+  if (smooth) {
+    steps.start("smooth");
+    const auto t = Clock::now();
+    try {
+      if (options.smooth_options.method != SmoothMethod::None) {
+        result.smoothing = smooth_point_cloud(result.cloud, options.smooth_options);
+        result.cloud = result.smoothing->cloud;
+      }
+      result.normals = estimate_normals(result.cloud, options.normal_options);
+    } catch (const InvalidInput& e) {
+      throw InvalidInput("recon::run_pipeline: the filtered cloud: " + without_prefix(e.what()));
+    }
+    result.cloud = result.normals->cloud;
+    add_diagnostics("normals", result.normals->diagnostics);
+    result.timings.push_back({"smooth", seconds_since(t)});
+    steps.finish();
+    stage_done("smooth");
+  }
 
   if (options.reconstruct) {
     // 5. Poisson.

@@ -30,6 +30,7 @@
 #include "osteon/recon/icp.h"
 #include "osteon/recon/poisson.h"
 #include "osteon/recon/remesh.h"
+#include "osteon/recon/smooth.h"
 
 namespace osteon::recon {
 
@@ -61,6 +62,15 @@ struct PipelineOptions {
   /// k 8, alpha 6 rather than the filter's (PCL's) k 16, alpha 3: on cleaned tibia passes the
   /// latter removed 2.4-2.8% of the bone, this 0.3% (docs/recon.md, "Filter").
   OutlierOptions outlier_options{8, 6.0};
+
+  /// Smoothing of the filtered cloud before Poisson (smooth_point_cloud). Default none: on the
+  /// simulated tibia at 35 um noise (0.5 mm spacing, depth 10) jet lowered Poisson's mean error
+  /// against the truth only from 0.0065 to 0.0059 mm for +60 s on 1.15 M points (docs/recon.md,
+  /// "Filter: smoothing and normals"); give SmoothMethod::Jet for that last 10 %.
+  SmoothOptions smooth_options;
+  /// Normals of the cloud Poisson gets (estimate_normals, after the smoothing). Default keep:
+  /// the scanner's (or bilateral's updated ones), made outward for a closed surface.
+  NormalOptions normal_options;
 
   bool reconstruct = true;  ///< false: stop after the filter (no Poisson, no remeshing)
   PoissonOptions poisson_options;
@@ -110,7 +120,12 @@ struct PipelineResult {
   PointCloud merged;
   std::vector<std::int64_t> merged_pass_sizes;  ///< points each pass contributed to merged
   std::optional<OutlierResult> outliers;   ///< set when options.filter_outliers
-  /// The cloud the surface is reconstructed from: outliers->cloud, or merged without the filter.
+  /// Set when smooth_options.method is not none (its cloud: before the normals step).
+  std::optional<SmoothResult> smoothing;
+  /// Set when normal_options.method is not keep, or after smoothing (the normals Poisson gets).
+  std::optional<NormalResult> normals;
+  /// The cloud the surface is reconstructed from: outliers->cloud (or merged without the
+  /// filter), then smoothed and re-normalled when those steps run.
   PointCloud cloud;
   std::optional<PoissonResult> poisson;    ///< set when options.reconstruct
   std::vector<RemeshResult> levels;        ///< one per levels_of_detail entry
@@ -129,8 +144,8 @@ struct PipelineResult {
 /// Progress: `stage` is the step starting ("clean pass 1", "poisson", ..., "done"), `fraction`
 /// the share of the run's steps finished, in [0, 1].
 using ProgressCallback = std::function<void(std::string_view stage, double fraction)>;
-/// Called after every finished stage ("clean", "align", "merge", "filter", "poisson",
-/// "remesh 1", ...) with the result so far.
+/// Called after every finished stage ("clean", "align", "merge", "filter", "smooth" (only when
+/// smoothing or normal estimation runs), "poisson", "remesh 1", ...) with the result so far.
 using StageCallback = std::function<void(std::string_view stage, const PipelineResult& partial)>;
 
 /// Runs the pipeline on `passes` (#P_k×3 positions [mm] with scanner normals, each in its own
