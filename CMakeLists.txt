@@ -18,6 +18,7 @@ add_subdirectory(metrics)
 add_subdirectory(recon)
 add_subdirectory(report)
 add_subdirectory(morpho)
+add_subdirectory(sample)
 add_subdirectory(app)
 
 if(OSTEON_BUILD_TESTS)

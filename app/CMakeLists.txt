@@ -17,6 +17,8 @@ add_executable(osteon
   cmd_poisson.cpp
   cmd_recon.cpp
   cmd_remesh.cpp
+  cmd_report.cpp
+  cmd_run.cpp
   cmd_morpho.cpp
   cmd_morpho_agree.cpp
   cmd_morpho_landmarks.cpp
@@ -31,5 +33,7 @@ target_link_libraries(osteon PRIVATE
   osteon::metrics
   osteon::morpho
   osteon::recon
+  osteon::report
+  osteon::sample
   osteon::sim
   CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)

@@ -31,6 +31,10 @@ void add_measure(CLI::App& app);
 void add_poisson(CLI::App& app);
 void add_recon(CLI::App& app);
 void add_remesh(CLI::App& app);
+/// `osteon report`: rebuild a run's report.html, or a collection report (cmd_report.cpp).
+void add_report(CLI::App& app);
+/// `osteon run`: the end-to-end job on one sample manifest (cmd_run.cpp).
+void add_run(CLI::App& app);
 void add_scan_sim(CLI::App& app);
 
 /// The `morpho` subcommand group of `app`, created on first use; morpho subcommands attach to it.

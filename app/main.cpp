@@ -35,6 +35,8 @@ int main(int argc, char** argv) {
   osteon::cli::add_poisson(app);
   osteon::cli::add_recon(app);
   osteon::cli::add_remesh(app);
+  osteon::cli::add_report(app);
+  osteon::cli::add_run(app);
   osteon::cli::add_morpho_agree(app);
   osteon::cli::add_morpho_landmarks(app);
   osteon::cli::add_morpho_pose(app);

@@ -76,6 +76,16 @@ osteon_add_test_executable(osteon_recon_tests
   # metrics only as the oracle of remesh_test.cpp (Metro deviation); recon never links it.
   DEPS osteon::recon osteon::metrics osteon::sim osteon::core TBB::tbb)
 
+# One bone sample end to end (osteon run): manifests, run_sample on an analytic ellipsoid, the
+# report schema, and `osteon run` on the demo fixture.
+osteon_add_test_executable(osteon_sample_tests
+  SOURCES
+    sample/manifest_test.cpp
+    sample/run_test.cpp
+    sample/cli_run_test.cpp
+  DEPS osteon::sample osteon::metrics osteon::sim osteon::core nlohmann_json::nlohmann_json)
+add_dependencies(osteon_sample_tests osteon)
+
 # Public headers stay light (STYLE.md B12).
 add_test(NAME header_hygiene
   COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/header_hygiene.cmake)
@@ -115,6 +125,17 @@ osteon_add_test_executable(osteon_report_tests
 add_executable(osteon_report_sample report/report_sample_main.cpp)
 target_link_libraries(osteon_report_sample PRIVATE osteon_options osteon_warnings osteon::report osteon::core)
 target_compile_definitions(osteon_report_sample PRIVATE OSTEON_FIXTURES_DIR="${OSTEON_FIXTURES_DIR}")
+# The sample page and the collection report from report.json fixtures (fixtures/report/), and
+# `osteon report` run as a user would (its own executable: only it needs the osteon binary).
+osteon_add_test_executable(osteon_report_page_tests
+  SOURCES
+    report/sample_page_test.cpp
+  DEPS osteon::report osteon::agreement osteon::sim osteon::core nlohmann_json::nlohmann_json)
+osteon_add_test_executable(osteon_report_cli_tests
+  SOURCES
+    report/cli_report_test.cpp
+  DEPS osteon::report osteon::sim osteon::core)
+add_dependencies(osteon_report_cli_tests osteon)
 
 # Morphometrics: canonical pose and osteometric measurements (analytic shapes, VHF bones) and
 # `osteon morpho pose` / `osteon morpho measure`.

@@ -34,6 +34,8 @@ figcaption { font-size: 0.9em; color: #444444; margin-top: 4px; }
 .gallery { display: flex; flex-wrap: wrap; gap: 12px; }
 .gallery figure { margin: 0; flex: 0 1 calc((100% - 60px) / 6); min-width: 150px; }
 .gallery img { width: 100%; height: auto; background: #ffffff; border: 1px solid #e1e4e8; }
+.gallery.natural figure { flex: 0 0 auto; min-width: 0; max-width: 100%; }
+.gallery.natural img { width: auto; max-width: 100%; }
 dl.kv { display: grid; grid-template-columns: max-content 1fr; gap: 2px 16px; font-size: 0.92em; }
 dl.kv dt { font-weight: 600; } dl.kv dd { margin: 0; font-family: ui-monospace, "DejaVu Sans Mono", monospace; word-break: break-all; }
 .status { padding: 6px 10px; border-radius: 4px; margin: 0.5em 0; border-left: 5px solid; }
@@ -153,9 +155,10 @@ HtmlPage& HtmlPage::image(const Image& image, const std::string& caption) {
   return *this;
 }
 
-HtmlPage& HtmlPage::gallery(const std::vector<GalleryImage>& images, const std::string& legend_svg) {
+HtmlPage& HtmlPage::gallery(const std::vector<GalleryImage>& images, const std::string& legend_svg,
+                            bool natural_size) {
   if (!legend_svg.empty()) check_svg(legend_svg, "gallery");
-  body_ += "<div class=\"gallery\">\n";
+  body_ += natural_size ? "<div class=\"gallery natural\">\n" : "<div class=\"gallery\">\n";
   for (const GalleryImage& g : images) {
     body_ += "<figure><img src=\"" + png_data_uri(g.image) + "\" width=\"" + std::to_string(g.image.width) +
              "\" height=\"" + std::to_string(g.image.height) + "\" alt=\"" + html_escape(g.caption) +

@@ -358,6 +358,9 @@ SvgChart line_plot_svg(const std::vector<Series>& series, const PlotOptions& opt
       throw InvalidInput("report::line_plot_svg: a log axis needs a positive range");
     }
   }
+  if (!options.x.log_scale) {
+    for (const Marker& m : options.x_markers) xr.add(m.value);
+  }
   // Errors are magnitudes: show zero on a linear y axis unless a range is given.
   if (!options.y.log_scale && !yr.empty() && yr.lo > 0 && !options.y.min) yr.add(0);
   const Ticks xt = options.x.log_scale ? detail::log_ticks(xr, options.x) : axis_ticks(xr, options.x, 6);
@@ -384,10 +387,10 @@ SvgChart line_plot_svg(const std::vector<Series>& series, const PlotOptions& opt
         run.emplace_back(s.x[i], s.y[i]);
         continue;
       }
-      if (run.size() >= 2) canvas.polyline(run, colour, 1.8, "");
+      if (run.size() >= 2 && s.lines) canvas.polyline(run, colour, 1.8, "");
       run.clear();
     }
-    for (std::size_t i = 0; i < s.x.size(); ++i) {
+    for (std::size_t i = 0; i < s.x.size() && s.markers; ++i) {
       if (!usable(s.x[i], s.y[i])) continue;
       const std::string tip = s.name + ": " + with_unit(s.x[i], options.x.unit, 6) + ", " +
                               with_unit(s.y[i], options.y.unit, 6);
@@ -395,6 +398,7 @@ SvgChart line_plot_svg(const std::vector<Series>& series, const PlotOptions& opt
     }
   }
   canvas.end_clip();
+  if (!options.x.log_scale) draw_markers(canvas, options.x_markers);
   canvas.legend(names);
   note_skipped(chart, canvas, "point");
   chart.svg = canvas.finish();
@@ -474,16 +478,15 @@ BlandAltmanStats bland_altman_stats(const std::vector<double>& a, const std::vec
   return s;
 }
 
-SvgChart bland_altman_svg(const std::vector<double>& a, const std::vector<double>& b,
-                          const std::vector<std::string>& labels, const PlotOptions& options,
-                          BlandAltmanStats* stats_out) {
-  check_options(options);
-  const BlandAltmanStats stats = bland_altman_stats(a, b);
+namespace {
+
+SvgChart draw_bland_altman(const std::vector<double>& a, const std::vector<double>& b,
+                           const std::vector<std::string>& labels, const PlotOptions& options,
+                           const BlandAltmanStats& stats, double k) {
   if (!labels.empty() && labels.size() != a.size()) {
     throw InvalidInput("report::bland_altman_svg: " + std::to_string(labels.size()) + " labels for " +
                        std::to_string(a.size()) + " pairs");
   }
-  if (stats_out) *stats_out = stats;
   SvgChart chart;
   Range xr, yr;
   for (std::size_t i = 0; i < a.size(); ++i) {
@@ -543,8 +546,11 @@ SvgChart bland_altman_svg(const std::vector<double>& a, const std::vector<double
   canvas.end_clip();
   if (stats.n > 0) canvas.line_label(xt.hi, stats.bias, "bias " + with_unit(stats.bias, y_axis.unit), kPalette[1], false);
   if (stats.lower_limit) {
-    canvas.line_label(xt.hi, *stats.upper_limit, "+1.96 SD " + with_unit(*stats.upper_limit, y_axis.unit), kPalette[0], false);
-    canvas.line_label(xt.hi, *stats.lower_limit, "−1.96 SD " + with_unit(*stats.lower_limit, y_axis.unit), kPalette[0], true);
+    const std::string kk = format_number(k, 3);
+    canvas.line_label(xt.hi, *stats.upper_limit, "+" + kk + " SD " + with_unit(*stats.upper_limit, y_axis.unit),
+                      kPalette[0], false);
+    canvas.line_label(xt.hi, *stats.lower_limit, "−" + kk + " SD " + with_unit(*stats.lower_limit, y_axis.unit),
+                      kPalette[0], true);
   } else {
     const std::string text = "limits of agreement need at least 2 pairs";
     chart.diagnostics.push_back({"plot.no_limits", text});
@@ -553,6 +559,36 @@ SvgChart bland_altman_svg(const std::vector<double>& a, const std::vector<double
   note_skipped(chart, canvas, "pair");
   chart.svg = canvas.finish();
   return chart;
+}
+
+}  // namespace
+
+SvgChart bland_altman_svg(const std::vector<double>& a, const std::vector<double>& b,
+                          const std::vector<std::string>& labels, const PlotOptions& options,
+                          BlandAltmanStats* stats_out) {
+  check_options(options);
+  const BlandAltmanStats stats = bland_altman_stats(a, b);
+  if (stats_out) *stats_out = stats;
+  return draw_bland_altman(a, b, labels, options, stats, 1.96);
+}
+
+SvgChart bland_altman_svg(const std::vector<double>& a, const std::vector<double>& b,
+                          const std::vector<std::string>& labels, const BlandAltmanStats& stats,
+                          const PlotOptions& options, double loa_multiplier) {
+  check_options(options);
+  if (a.size() != b.size()) {
+    throw InvalidInput("report::bland_altman_svg: " + std::to_string(a.size()) + " reference values and " +
+                       std::to_string(b.size()) + " compared values");
+  }
+  if (!std::isfinite(stats.bias) || (stats.sd && !std::isfinite(*stats.sd)) ||
+      (stats.lower_limit && !std::isfinite(*stats.lower_limit)) ||
+      (stats.upper_limit && !std::isfinite(*stats.upper_limit)) || !std::isfinite(loa_multiplier)) {
+    throw InvalidInput("report::bland_altman_svg: a given bias, SD, limit or multiplier is NaN or inf");
+  }
+  if (stats.lower_limit.has_value() != stats.upper_limit.has_value()) {
+    throw InvalidInput("report::bland_altman_svg: give both limits of agreement or neither");
+  }
+  return draw_bland_altman(a, b, labels, options, stats, loa_multiplier);
 }
 
 }  // namespace osteon::report

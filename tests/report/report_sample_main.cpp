@@ -3,14 +3,24 @@
 // fixture; every number on the page is synthetic and the page says so.
 //
 // Usage: osteon_report_sample OUT.html [MESH]
+//        osteon_report_sample --fixture OUT_DIR
+//   The second form writes the sample page and the collection page of the hand-built report.json
+//   fixtures (fixtures/report/) with an error map made from the bundled tibia and a synthetic
+//   signed_error_mm field: OUT_DIR/report.json, error_map.ply, report.html, failed/report.html,
+//   collection.html and collection.csv.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "osteon/core/atomic_file.h"
 #include "osteon/core/io.h"
 #include "osteon/report/html.h"
+#include "osteon/report/sample_page.h"
 #include "osteon/report/render.h"
 #include "osteon/report/svg_plot.h"
 
@@ -149,14 +159,46 @@ int run(const std::string& out_path, const std::string& mesh_path) {
   return 0;
 }
 
+// The fixture report with the tibia as its error map: a smooth synthetic field of about
+// ±0.1 mm, and no data on the distal 15 mm (as if the bone stood on plasticine there).
+int run_fixture(const std::string& out_dir, const std::string& mesh_path) {
+  namespace fs = std::filesystem;
+  fs::create_directories(fs::path(out_dir) / "failed");
+  TriMesh mesh = read_mesh(mesh_path);
+  const double z_min = mesh.V.col(2).minCoeff();
+  constexpr double kPi = 3.14159265358979323846;
+  Eigen::VectorXd error(mesh.n_vertices());
+  for (Eigen::Index v = 0; v < mesh.n_vertices(); ++v) {
+    const double z = mesh.V(v, 2);
+    error[v] = z < z_min + 15 ? std::nan("")
+                              : 0.02 + 0.06 * std::sin(2 * kPi * (z - z_min) / 120.0) + 0.03 * std::cos(mesh.V(v, 0) / 6.0);
+  }
+  mesh.scalars.push_back({"signed_error_mm", error});
+  const std::string fixtures = OSTEON_FIXTURES_DIR;
+  const fs::path out(out_dir);
+  write_file_atomically((out / "report.json").string(), read_file(fixtures + "/report/report_ok.json"));
+  write_file_atomically((out / "failed" / "report.json").string(), read_file(fixtures + "/report/report_failed.json"));
+  write_mesh((out / "error_map.ply").string(), mesh);
+  write_sample_page((out / "report.json").string(), (out / "error_map.ply").string(), (out / "report.html").string());
+  write_sample_page((out / "failed" / "report.json").string(), "", (out / "failed" / "report.html").string());
+  write_collection({(out / "report.json").string(), (out / "failed" / "report.json").string()}, out_dir);
+  std::printf("%s\n%s\n%s\n", (out / "report.html").string().c_str(), (out / "failed" / "report.html").string().c_str(),
+              (out / "collection.html").string().c_str());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 2 || argc > 3) {
-    std::fprintf(stderr, "usage: osteon_report_sample OUT.html [MESH]\n");
+    std::fprintf(stderr, "usage: osteon_report_sample OUT.html [MESH]\n       osteon_report_sample --fixture OUT_DIR\n");
     return 2;
   }
   try {
+    if (std::string(argv[1]) == "--fixture") {
+      if (argc != 3) throw std::runtime_error("--fixture needs OUT_DIR");
+      return run_fixture(argv[2], std::string(OSTEON_FIXTURES_DIR) + "/bones/tibia_L_VHF.ply");
+    }
     return run(argv[1], argc == 3 ? argv[2] : std::string(OSTEON_FIXTURES_DIR) + "/bones/tibia_L_VHF.ply");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "osteon_report_sample: %s\n", e.what());

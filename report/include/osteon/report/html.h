@@ -60,8 +60,11 @@ class HtmlPage {
   /// An image embedded as a PNG data URI.
   HtmlPage& image(const Image& image, const std::string& caption);
   /// Images side by side, wrapping on narrow screens (e.g. six views), with an optional
-  /// element below them (e.g. the colour bar SVG, same rule as svg()).
-  HtmlPage& gallery(const std::vector<GalleryImage>& images, const std::string& legend_svg = "");
+  /// element below them (e.g. the colour bar SVG, same rule as svg()). By default each image is
+  /// scaled to a sixth of the page width; with `natural_size` each keeps its own pixel size (so
+  /// images cropped from views of one scale keep that scale on the page).
+  HtmlPage& gallery(const std::vector<GalleryImage>& images, const std::string& legend_svg = "",
+                    bool natural_size = false);
 
   /// The whole document, UTF-8.
   std::string str() const;

@@ -75,7 +75,7 @@ struct PlotOptions {
   /// Prefix for element ids (aria-labelledby needs ids unique in a page); when empty, one is
   /// derived from a hash of the title and chart kind, so equal inputs give equal output.
   std::string id;
-  std::vector<Marker> x_markers;  ///< histogram and cumulative curve only
+  std::vector<Marker> x_markers;  ///< histogram, cumulative curve and line plot (linear x)
 };
 
 /// A chart and what was left out of it.
@@ -107,6 +107,11 @@ SvgChart cumulative_svg(const std::vector<double>& values, const std::vector<dou
 struct Series {
   std::string name;  ///< legend entry
   std::vector<double> x, y;
+  /// Draw a marker at every point (off for dense curves, e.g. 101 quantiles of a distribution,
+  /// where the markers would hide the line; the legend keeps its marker shape).
+  bool markers = true;
+  /// Join the points with a line (off for a dot plot of unordered items, e.g. one per sample).
+  bool lines = true;
 };
 /// Line plot of several series with markers and a legend (error vs level of detail). Points
 /// with a non-finite coordinate (or <= 0 on a log axis) are skipped with a note and break the
@@ -128,6 +133,9 @@ struct BlandAltmanStats {
   double bias = 0;
   std::optional<double> sd, lower_limit, upper_limit;
 };
+///
+/// Same estimator as osteon::agreement::compare_pair with its default PairOptions (bias, SD with
+/// n − 1, loa_multiplier 1.96); a test in tests/report checks that the two agree.
 BlandAltmanStats bland_altman_stats(const std::vector<double>& a, const std::vector<double>& b);
 
 /// Bland–Altman plot: x = (a + b)/2, y = b − a, with the bias line and the two limits of
@@ -137,5 +145,14 @@ BlandAltmanStats bland_altman_stats(const std::vector<double>& a, const std::vec
 SvgChart bland_altman_svg(const std::vector<double>& a, const std::vector<double>& b,
                           const std::vector<std::string>& labels, const PlotOptions& options,
                           BlandAltmanStats* stats = nullptr);
+
+/// The same plot with the bias and limits given (e.g. read from report.json, as
+/// osteon::agreement computed them), so that the page shows the numbers of the analysis
+/// itself and never a second computation. `stats.n` is the number of pairs the analysis used;
+/// `loa_multiplier` (e.g. 1.96) labels the limit lines. Throws InvalidInput for lengths that
+/// differ, a non-finite given value, or only one of the two limits.
+SvgChart bland_altman_svg(const std::vector<double>& a, const std::vector<double>& b,
+                          const std::vector<std::string>& labels, const BlandAltmanStats& stats,
+                          const PlotOptions& options, double loa_multiplier = 1.96);
 
 }  // namespace osteon::report

@@ -1,0 +1,418 @@
+// run_sample (osteon/sample/run.h) on an analytic case: a triaxial ellipsoid (semi-axes 20, 13,
+// 10 mm) scanned by the virtual scanner in three passes (slab, plasticine, outliers, 35 um noise,
+// random pass frames) at 1.2 mm spacing, Poisson depth 7, one level of detail. Closed-form
+// truth: volume 4/3 pi abc, the ellipsoid's area, maximum length 2a, the midshaft section an
+// ellipse of semi-axes b, c (Ramanujan's perimeter). Also: every key of report.json declared in
+// docs/report.schema.json, the CSV tables equal to report.json's numbers, determinism, and
+// failures that keep what the stages before them wrote.
+#include "osteon/sample/run.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "osteon/core/atomic_file.h"
+#include "osteon/core/csv.h"
+#include "osteon/core/error.h"
+#include "osteon/core/io.h"
+#include "osteon/metrics/statistics.h"
+#include "osteon/sample/manifest.h"
+#include "osteon/sample/stats.h"
+#include "osteon/sim/analytic_shapes.h"
+#include "osteon/sim/virtual_scanner.h"
+#include "test_paths.h"
+
+namespace osteon::sample {
+namespace {
+
+using json = nlohmann::json;
+namespace fs = std::filesystem;
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kA = 20, kB = 13, kC = 10;
+
+std::string g17(double v) {
+  char t[40];
+  std::snprintf(t, sizeof t, "%.17g", v);
+  return t;
+}
+
+json read_json(const std::string& path) {
+  return json::parse(read_file(path));
+}
+
+// The scene, its files and one run, shared by the tests of this program.
+struct Scene {
+  test::TempDir dir;
+  json manifest;
+  RunSummary run;
+  json report;
+};
+
+json transform_json(const Eigen::Isometry3d& T) {
+  json rows = json::array();
+  for (int r = 0; r < 4; ++r) rows.push_back({T(r, 0), T(r, 1), T(r, 2), T(r, 3)});
+  return rows;
+}
+
+Scene& scene() {
+  static std::unique_ptr<Scene> s;
+  if (!s) {
+    s = std::make_unique<Scene>();
+    const TriMesh bone = sim::make_ellipsoid(kA, kB, kC, 5);
+    sim::ScanSimOptions o;
+    o.seed = 11;
+    o.spacing_mm = 1.2;
+    o.n_passes = 3;  // 120 degrees apart: two opposite halves of an ellipsoid overlap too little for ICP
+    const sim::ScanSimResult scan = sim::simulate_scan(bone, o);
+    json poses = json::array();
+    for (int k = 0; k < 3; ++k) {
+      const sim::ScanPass& pass = scan.passes[static_cast<std::size_t>(k)];
+      write_point_cloud(s->dir.file("pass" + std::to_string(k + 1) + ".ply"), pass.cloud);
+      if (k > 0) poses.push_back(transform_json(scan.passes[0].pass_from_mesh * pass.mesh_from_pass));
+    }
+    // Simulated caliper readings: the closed-form values rounded to 0.5 mm.
+    const double h = std::pow((kB - kC) / (kB + kC), 2);
+    const double perimeter = kPi * (kB + kC) * (1 + 3 * h / (10 + std::sqrt(4 - 3 * h)));
+    test::write_text(s->dir.file("caliper.csv"),
+                     "measurement,value\nmaximum length," + g17(std::round(2 * kA * 2) / 2) +
+                         "\nmidshaft circumference," + g17(std::round(perimeter * 2) / 2) +
+                         "\nmidshaft maximum diameter,26.5\nmidshaft minimum diameter,20\nnot measured,3\n");
+    s->manifest = {
+        {"schema", "osteon.sample/1"},
+        {"id", "ellipsoid-20-13-10"},
+        {"subject", {{"id", "analytic"}}},
+        {"bone", {{"name", "ellipsoid"}, {"side", "L"}}},
+        {"scans", {"pass1.ply", "pass2.ply", "pass3.ply"}},
+        {"initial_poses", poses},
+        {"caliper", "caliper.csv"},
+        // ICP starts from the true poses; on the smooth ellipsoid it creeps by ~1e-5 rad per step
+        // instead of meeting the default 1e-8 rad tolerance, which says nothing about the metrics.
+        {"parameters",
+         {{"poisson", {{"depth", 7}}},
+          {"clean", {{"min_foot_points", 3}}},
+          {"icp", {{"rotation_tolerance_rad", 1e-4}, {"translation_tolerance_mm", 1e-3}}}}},
+        {"levels_of_detail", {"2:0.2"}},
+        {"tolerances", {{"mean_error_mm", 0.05}, {"p95_error_mm", 0.001}, {"max_lod_deviation_p95_mm", 0.5}}},
+        {"metrics", {{"coverage_radii_mm", {1.0, 2.0}}, {"sample_spacing_mm", 0.5}, {"histogram_bins", 20}}}};
+    test::write_text(s->dir.file("sample.json"), s->manifest.dump(2));
+    RunOptions ro;
+    ro.out_dir = s->dir.file("out");
+    ro.write_html = false;
+    ro.osteon_version = "test";
+    s->run = run_sample(read_manifest(s->dir.file("sample.json")), ro);
+    s->report = read_json(s->dir.file("out/report.json"));
+  }
+  return *s;
+}
+
+TEST(SampleRun, EllipsoidLevelsMatchTheClosedForm) {
+  const Scene& s = scene();
+  ASSERT_EQ(s.run.status, "ok") << s.run.error;
+  const json& r = s.report;
+  EXPECT_EQ(r["schema"], "osteon.report/1");
+  EXPECT_EQ(r["status"], "ok");
+  ASSERT_EQ(r["levels"].size(), 2u);
+  const sim::Ellipsoid truth(kA, kB, kC);
+  for (const json& l : r["levels"]) {
+    const std::string name = l["name"];
+    EXPECT_TRUE(l["closed"].get<bool>()) << name;
+    EXPECT_NEAR(l["volume_mm3"].get<double>(), truth.volume_mm3(), 0.02 * truth.volume_mm3()) << name;
+    EXPECT_NEAR(l["area_mm2"].get<double>(), truth.area_mm2(), 0.02 * truth.area_mm2()) << name;
+    // Scan points lie within noise of the surface: mean |d| below the noise sigma plus a little
+    // reconstruction error, bias near 0.
+    const json& e = l["scan_to_surface_mm"];
+    EXPECT_LT(e["mean"].get<double>(), 0.035 * 1.5) << name;
+    // (A level of detail's chords cut inside the convex surface: its bias is positive, below
+    // its distance bound.)
+    EXPECT_LT(std::abs(e["mean_signed"].get<double>()), name == "poisson" ? 0.02 : 0.1) << name;
+    EXPECT_LE(e["median"].get<double>(), e["p95"].get<double>());
+    EXPECT_LE(e["p95"].get<double>(), e["max"].get<double>());
+    EXPECT_GE(e["rms"].get<double>(), e["mean"].get<double>());
+    ASSERT_EQ(e["quantiles"]["p"].size(), 101u);
+    EXPECT_EQ(e["quantiles"]["value_mm"][50], e["median"]);
+    EXPECT_EQ(e["quantiles"]["value_mm"][95], e["p95"]);
+    EXPECT_EQ(e["histogram"]["edges_mm"].size(), 21u);
+    std::int64_t binned = 0;
+    for (const json& c : e["histogram"]["counts"]) binned += c.get<std::int64_t>();
+    EXPECT_EQ(binned, e["count"].get<std::int64_t>());
+    ASSERT_EQ(l["coverage"].size(), 2u);
+    EXPECT_GT(l["coverage"][1]["share"].get<double>(), 0.9) << name;
+    EXPECT_LE(l["coverage"][0]["share"].get<double>(), l["coverage"][1]["share"].get<double>());
+  }
+  // The level of detail against the full-resolution mesh: within its distance bound on average,
+  // consistent with the volume change.
+  const json& lod = r["levels"][1];
+  EXPECT_EQ(lod["name"], "lod_2.000_0.200");
+  const json& d = lod["deviation_from_full_mm"];
+  EXPECT_GT(d["mean"].get<double>(), 0);
+  EXPECT_LT(d["mean"].get<double>(), 0.2);
+  EXPECT_LE(d["p95"].get<double>(), d["max"].get<double>());
+  EXPECT_DOUBLE_EQ(lod["volume_change"].get<double>(),
+                   lod["volume_mm3"].get<double>() / r["levels"][0]["volume_mm3"].get<double>() - 1);
+  EXPECT_EQ(r["levels"][0]["volume_change"].get<double>(), 0);
+  // |volume change| of a closed surface moved by at most d everywhere is at most area * d / V.
+  EXPECT_LT(std::abs(lod["volume_change"].get<double>()), r["levels"][0]["area_mm2"].get<double>() *
+                                                              d["max"].get<double>() /
+                                                              r["levels"][0]["volume_mm3"].get<double>());
+
+  // Morphometrics: the board length is 2a, the midshaft section the b x c ellipse.
+  const json& m = r["morphometrics"];
+  std::map<std::string, double> v;
+  for (const json& e : m["measurements"]) v[e["name"]] = e["value"];
+  const double h = std::pow((kB - kC) / (kB + kC), 2);
+  const double perimeter = kPi * (kB + kC) * (1 + 3 * h / (10 + std::sqrt(4 - 3 * h)));
+  EXPECT_NEAR(v["maximum length"], 2 * kA, 0.15);
+  EXPECT_NEAR(v["midshaft circumference"], perimeter, 0.3);
+  EXPECT_NEAR(v["midshaft maximum diameter"], 2 * kB, 0.15);
+  EXPECT_NEAR(v["midshaft minimum diameter"], 2 * kC, 0.15);
+  EXPECT_EQ(m["pose"]["method"], "volume moments");
+  // Agreement of the 4 matched pairs (the fifth caliper row has no digital counterpart).
+  const json& a = m["agreement"];
+  ASSERT_EQ(a["pairs"].size(), 4u);
+  double bias = 0;
+  for (const json& p : a["pairs"]) bias += (p["digital"].get<double>() - p["caliper"].get<double>()) / 4;
+  EXPECT_NEAR(a["bland_altman"]["bias"].get<double>(), bias, 1e-12);
+  EXPECT_EQ(a["bland_altman"]["n"], 4);
+  EXPECT_GT(a["ccc"].get<double>(), 0.99);
+
+  // Checks: mean passes, the impossible P95 limit fails, one LOD check.
+  ASSERT_EQ(r["checks"].size(), 3u);
+  EXPECT_TRUE(r["checks"][0]["pass"].get<bool>());
+  EXPECT_FALSE(r["checks"][1]["pass"].get<bool>());
+  EXPECT_TRUE(r["checks"][2]["pass"].get<bool>());
+
+  // Alignment from the given initial pose, refined by ICP.
+  ASSERT_EQ(r["alignment"].size(), 3u);
+  EXPECT_EQ(r["alignment"][0]["method"], "reference");
+  EXPECT_EQ(r["alignment"][1]["method"], "initial+icp");
+  EXPECT_TRUE(r["alignment"][1]["converged"].get<bool>());
+  // Error map: one scalar per vertex of the finest level.
+  const TriMesh map = read_mesh(s.dir.file("out/error_map.ply"));
+  EXPECT_EQ(map.n_vertices(), r["levels"][0]["vertices"].get<std::int64_t>());
+  ASSERT_NE(find_scalar(map.scalars, "signed_error_mm"), nullptr);
+  EXPECT_EQ(map.C.rows(), map.n_vertices());
+  for (const char* f :
+       {"report.json", "provenance.json", "poisson.ply", "lod_2.000_0.200.ply", "cloud.ply", "error_map.ply",
+        "levels.csv", "alignment.csv", "cleaning.csv", "measurements.csv", "agreement.csv"})
+    EXPECT_TRUE(fs::exists(s.dir.file(std::string("out/") + f))) << f;
+}
+
+// Every key the writer emits is declared in docs/report.schema.json (walking both), and every
+// key the schema requires is there.
+void check_declared(const json& value, const json& node, const json& schema, const std::string& where,
+                    std::vector<std::string>& bad) {
+  const json* n = &node;
+  while (n->contains("$ref")) {
+    const std::string ref = (*n)["$ref"];
+    n = &schema[json::json_pointer(ref.substr(1))];
+  }
+  if (n->contains("additionalProperties") && (*n)["additionalProperties"] == true)
+    return;  // free-form (parameters)
+  if (value.is_object()) {
+    if (n->contains("required"))
+      for (const json& k : (*n)["required"])
+        if (!value.contains(k.get<std::string>()))
+          bad.push_back(where + "/" + k.get<std::string>() + " (required, missing)");
+    for (const auto& [k, v] : value.items()) {
+      if (n->contains("properties") && (*n)["properties"].contains(k)) {
+        check_declared(v, (*n)["properties"][k], schema, where + "/" + k, bad);
+      } else if (n->contains("additionalProperties") && (*n)["additionalProperties"].is_object()) {
+        check_declared(v, (*n)["additionalProperties"], schema, where + "/" + k, bad);
+      } else {
+        bad.push_back(where + "/" + k);
+      }
+    }
+  } else if (value.is_array() && n->contains("items")) {
+    for (std::size_t i = 0; i < value.size(); ++i)
+      check_declared(value[i], (*n)["items"], schema, where + "/" + std::to_string(i), bad);
+  }
+}
+
+TEST(SampleRun, EveryReportKeyIsDeclaredInTheSchema) {
+  const Scene& s = scene();
+  const json schema = read_json(std::string(OSTEON_FIXTURES_DIR) + "/../docs/report.schema.json");
+  std::vector<std::string> bad;
+  check_declared(s.report, schema, schema, "", bad);
+  for (const std::string& b : bad) ADD_FAILURE() << "not in docs/report.schema.json: " << b;
+}
+
+std::vector<std::vector<std::string>> read_csv(const std::string& path) {
+  std::istringstream in(read_file(path));
+  std::vector<std::vector<std::string>> rows;
+  for (std::string line; std::getline(in, line);) {
+    std::vector<std::string> f;
+    EXPECT_TRUE(split_csv_line(line, f)) << path << ": " << line;
+    rows.push_back(f);
+  }
+  return rows;
+}
+
+TEST(SampleRun, CsvTablesHoldTheNumbersOfReportJson) {
+  const Scene& s = scene();
+  const auto levels = read_csv(s.dir.file("out/levels.csv"));
+  ASSERT_EQ(levels.size(), 3u);
+  const auto col = [&](const std::string& name) {
+    for (std::size_t i = 0; i < levels[0].size(); ++i)
+      if (levels[0][i] == name) return i;
+    ADD_FAILURE() << "no column " << name;
+    return std::size_t{0};
+  };
+  for (std::size_t i = 0; i < 2; ++i) {
+    const json& l = s.report["levels"][i];
+    const auto& row = levels[i + 1];
+    EXPECT_EQ(row[col("name")], l["name"].get<std::string>());
+    EXPECT_EQ(std::stod(row[col("scan_to_surface_mean_mm")]), l["scan_to_surface_mm"]["mean"].get<double>());
+    EXPECT_EQ(std::stod(row[col("scan_to_surface_p95_mm")]), l["scan_to_surface_mm"]["p95"].get<double>());
+    EXPECT_EQ(std::stod(row[col("area_mm2")]), l["area_mm2"].get<double>());
+    EXPECT_EQ(std::stod(row[col("volume_mm3")]), l["volume_mm3"].get<double>());
+    EXPECT_EQ(std::stoll(row[col("triangles")]), l["triangles"].get<std::int64_t>());
+    EXPECT_EQ(std::stod(row[col("coverage_share")]), l["coverage"][0]["share"].get<double>());
+  }
+  EXPECT_EQ(std::stod(levels[2][col("deviation_p95_mm")]),
+            s.report["levels"][1]["deviation_from_full_mm"]["p95"].get<double>());
+  const auto cleaning = read_csv(s.dir.file("out/cleaning.csv"));
+  ASSERT_EQ(cleaning.size(), 4u);
+  EXPECT_EQ(std::stoll(cleaning[2][3]), s.report["cleaning"][1]["points_kept"].get<std::int64_t>());
+  EXPECT_EQ(std::stoll(cleaning[1][5]), s.report["cleaning"][0]["removed"]["slab"].get<std::int64_t>());
+  const auto alignment = read_csv(s.dir.file("out/alignment.csv"));
+  ASSERT_EQ(alignment.size(), 4u);
+  EXPECT_EQ(std::stod(alignment[2][3]), s.report["alignment"][1]["rms_mm"].get<double>());
+  const auto measures = read_csv(s.dir.file("out/measurements.csv"));
+  ASSERT_EQ(measures.size(), s.report["morphometrics"]["measurements"].size() + 1);
+  EXPECT_EQ(std::stod(measures[1][1]), s.report["morphometrics"]["measurements"][0]["value"].get<double>());
+  const auto agree = read_csv(s.dir.file("out/agreement.csv"));
+  ASSERT_EQ(agree.size(), 5u);
+  EXPECT_EQ(std::stod(agree[1][1]),
+            s.report["morphometrics"]["agreement"]["pairs"][0]["digital"].get<double>());
+}
+
+json without_timings(json r) {
+  r["provenance"].erase("timings_s");
+  r["provenance"].erase("reused_reconstruction");
+  r["poisson"].erase("seconds");
+  return r;
+}
+
+TEST(SampleRun, TwoRunsGiveTheSameReport) {
+  Scene& s = scene();
+  RunOptions ro;
+  ro.out_dir = s.dir.file("again");
+  ro.write_html = false;
+  ro.osteon_version = "test";
+  const RunSummary again = run_sample(read_manifest(s.dir.file("sample.json")), ro);
+  ASSERT_EQ(again.status, "ok") << again.error;
+  EXPECT_EQ(without_timings(read_json(s.dir.file("again/report.json"))).dump(1),
+            without_timings(s.report).dump(1));
+  EXPECT_EQ(read_file(s.dir.file("again/levels.csv")), read_file(s.dir.file("out/levels.csv")));
+  EXPECT_FALSE(again.reused_reconstruction);
+
+  // A third run into the same folder: same manifest, inputs and parameters, so the
+  // reconstruction is reused and only the metrics and reports are computed again, to the same
+  // numbers (the meshes are written as doubles and read back exactly).
+  const std::string poisson_before = read_file(s.dir.file("again/poisson.ply"));
+  const RunSummary resumed = run_sample(read_manifest(s.dir.file("sample.json")), ro);
+  ASSERT_EQ(resumed.status, "ok") << resumed.error;
+  EXPECT_TRUE(resumed.reused_reconstruction);
+  const json report = read_json(s.dir.file("again/report.json"));
+  EXPECT_TRUE(report["provenance"]["reused_reconstruction"].get<bool>());
+  EXPECT_EQ(without_timings(report).dump(1), without_timings(s.report).dump(1));
+  EXPECT_EQ(read_file(s.dir.file("again/poisson.ply")), poisson_before);
+}
+
+TEST(SampleRun, StatsQuantilesAreTheMetricsDefinition) {
+  Eigen::VectorXd d(7), w(7);
+  d << 0.3, 0.1, 0.7, 0.2, 0.2, 1.5, 0.05;
+  w << 1, 2, 0.5, 1, 3, 0.25, 1;
+  StatsOptions o;
+  o.histogram_bins = 4;
+  for (const Eigen::VectorXd* weights : {static_cast<const Eigen::VectorXd*>(nullptr), static_cast<const Eigen::VectorXd*>(&w)}) {
+    const Stats st = make_stats(d, nullptr, weights, o);
+    ASSERT_EQ(st.quantile_p.size(), 101u);
+    for (std::size_t k = 0; k <= 100; ++k)
+      EXPECT_NEAR(st.quantile_value_mm[k], metrics::quantile(d, st.quantile_p[k], weights), 1e-12) << k;
+    EXPECT_NEAR(st.median, metrics::quantile(d, 0.5, weights), 1e-12);
+  }
+  // Signed: a symmetric histogram of the signed values; the cut-off drops and counts.
+  Eigen::VectorXd s = d;
+  s[1] = -s[1];
+  s[5] = -s[5];
+  o.cut_off_mm = 1.0;
+  const Stats st = make_stats(d, &s, nullptr, o);
+  EXPECT_EQ(st.count, 6);
+  EXPECT_EQ(st.cut_off_count, 1);
+  EXPECT_EQ(st.histogram_edges_mm.front(), -0.7);
+  EXPECT_EQ(st.histogram_edges_mm.back(), 0.7);
+  EXPECT_EQ(st.histogram_counts, (std::vector<std::int64_t>{0, 1, 4, 1}));
+}
+
+TEST(SampleRun, AFailedStageKeepsTheOutputsBeforeIt) {
+  Scene& s = scene();
+  // A caliper file with a bad value fails the morphometrics, after every mesh was written.
+  test::write_text(s.dir.file("bad_caliper.csv"), "measurement,value\nmaximum length,forty\n");
+  json m = s.manifest;
+  m["caliper"] = "bad_caliper.csv";
+  test::write_text(s.dir.file("bad.json"), m.dump());
+  RunOptions ro;
+  ro.out_dir = s.dir.file("failed");
+  ro.write_html = false;
+  const RunSummary r = run_sample(read_manifest(s.dir.file("bad.json")), ro);
+  EXPECT_EQ(r.status, "failed");
+  EXPECT_EQ(r.failed_stage, "morphometrics");
+  EXPECT_NE(r.error.find("ellipsoid-20-13-10"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("bad_caliper.csv"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("stage morphometrics"), std::string::npos) << r.error;
+  const json report = read_json(s.dir.file("failed/report.json"));
+  EXPECT_EQ(report["status"], "failed");
+  EXPECT_EQ(report["failed_stage"], "morphometrics");
+  EXPECT_EQ(report["error"], r.error);
+  EXPECT_EQ(report["levels"].size(), 2u);
+  for (const char* f :
+       {"provenance.json", "poisson.ply", "lod_2.000_0.200.ply", "cloud.ply", "error_map.ply"})
+    EXPECT_TRUE(fs::exists(s.dir.file(std::string("failed/") + f))) << f;
+  EXPECT_FALSE(fs::exists(s.dir.file("failed/levels.csv")));
+  EXPECT_EQ(read_json(s.dir.file("failed/provenance.json"))["status"], "failed");
+  std::vector<std::string> bad;
+  const json schema = read_json(std::string(OSTEON_FIXTURES_DIR) + "/../docs/report.schema.json");
+  check_declared(report, schema, schema, "", bad);
+  for (const std::string& b : bad) ADD_FAILURE() << "not in docs/report.schema.json: " << b;
+}
+
+TEST(SampleRun, APassThatIsAllSlabFailsTheCleanStage) {
+  test::TempDir dir;
+  // A flat grid with upward normals: the support plane and nothing on it.
+  PointCloud slab;
+  slab.P.resize(60 * 60, 3);
+  slab.N.resize(60 * 60, 3);
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 60; ++j) {
+      slab.P.row(i * 60 + j) << i * 1.0, j * 1.0, 0.001 * ((i * 7 + j * 3) % 5);
+      slab.N.row(i * 60 + j) << 0, 0, 1;
+    }
+  write_point_cloud(dir.file("slab.ply"), slab);
+  test::write_text(
+      dir.file("sample.json"),
+      R"({"schema": "osteon.sample/1", "id": "flat", "bone": {"name": "none", "side": "R"}, "scans": ["slab.ply"]})");
+  RunOptions ro;
+  ro.out_dir = dir.file("out");
+  ro.write_html = false;
+  const RunSummary r = run_sample(read_manifest(dir.file("sample.json")), ro);
+  EXPECT_EQ(r.status, "failed");
+  EXPECT_EQ(r.failed_stage, "clean");
+  EXPECT_NE(r.error.find("sample flat"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("slab.ply"), std::string::npos) << r.error;
+  const json report = read_json(dir.file("out/report.json"));
+  EXPECT_EQ(report["failed_stage"], "clean");
+  EXPECT_FALSE(report.contains("levels"));
+  EXPECT_TRUE(fs::exists(dir.file("out/provenance.json")));
+}
+
+}  // namespace
+}  // namespace osteon::sample
