@@ -655,13 +655,38 @@ void morphometrics_section(HtmlPage& page, const Node& root) {
   }
   const std::vector<Node> measurements = m["measurements"].items();
   if (!measurements.empty()) {
+    // With a reference population: each value's z-score and percentile in it (|z| > 3 flagged).
+    bool referenced = false;
+    std::string population;
+    for (const Node& x : measurements) {
+      if (x["reference"].present()) {
+        referenced = true;
+        population = x["reference"]["population"].str().value_or("");
+      }
+    }
     Table t;
     t.caption = "Measurements";
     t.header = {"measurement", "value", "unit", "method"};
     t.numeric = {false, true, false, false};
+    if (referenced) {
+      t.caption += "; z-score and percentile in " + population + " (same side; subject's sex, or both)";
+      t.header.insert(t.header.begin() + 3, {"z", "percentile", "reference n"});
+      t.numeric.insert(t.numeric.begin() + 3, {true, true, true});
+    }
     for (const Node& x : measurements) {
-      t.rows.push_back({x["name"].str().value_or(kDash), fmt(x["value"].num(), 5), x["unit"].str().value_or(""),
-                        x["method"].str().value_or(kDash)});
+      std::vector<std::string> row = {x["name"].str().value_or(kDash), fmt(x["value"].num(), 5),
+                                      x["unit"].str().value_or(""), x["method"].str().value_or(kDash)};
+      if (referenced) {
+        const Node r = x["reference"];
+        std::vector<std::string> extra = {kDash, kDash, kDash};
+        if (r.present()) {
+          const bool implausible = r["implausible"].present() && r["implausible"].boolean().value_or(false);
+          extra = {fmt(r["z"].num(), 3) + (implausible ? " (implausible)" : ""), fmt(r["percentile"].num(), 3),
+                   fmt(r["n"].num(), 6)};
+        }
+        row.insert(row.begin() + 3, extra.begin(), extra.end());
+      }
+      t.rows.push_back(row);
     }
     page.table(t);
   }

@@ -136,7 +136,7 @@ class Reader {
 const std::vector<std::string>& manifest_keys() {
   static const std::vector<std::string> k = {
       "schema",        "comment", "id",         "subject",          "bone",       "scans",  "landmarks",
-      "initial_poses", "caliper", "parameters", "levels_of_detail", "tolerances", "metrics"};
+      "initial_poses", "caliper", "reference_population", "parameters", "levels_of_detail", "tolerances", "metrics"};
   return k;
 }
 
@@ -209,6 +209,8 @@ Manifest parse_manifest(std::string_view text, const std::string& path) {
       r.fail("/initial_poses", "cannot be given with /landmarks (one source of initial poses)");
   }
   if (doc.contains("caliper")) m.caliper = r.file(doc["caliper"], "/caliper");
+  if (doc.contains("reference_population"))
+    m.reference_population = r.file(doc["reference_population"], "/reference_population");
 
   m.parameters = recon::default_parameter_settings();
   if (doc.contains("parameters")) {

@@ -32,6 +32,7 @@
 #include "osteon/metrics/point_index.h"
 #include "osteon/metrics/surface_index.h"
 #include "osteon/morpho/catalog.h"
+#include "osteon/morpho/reference_population.h"
 #include "osteon/morpho/landmark_files.h"
 #include "osteon/morpho/measurements.h"
 #include "osteon/morpho/pose.h"
@@ -275,10 +276,13 @@ void Runner::load_inputs() {
   }
   ojson caliper = ojson::array();
   if (m_.caliper) caliper.push_back(input(*m_.caliper));
+  ojson reference = ojson::array();
+  if (m_.reference_population) reference.push_back(input(*m_.reference_population));
   inputs_ = {{"manifest", {{"path", m_.path}, {"sha256", m_.sha256}}},
              {"scans", scans},
              {"landmarks", marks},
-             {"caliper", caliper}};
+             {"caliper", caliper},
+             {"reference_population", reference}};
   stage_file_.clear();
 }
 
@@ -724,12 +728,45 @@ void Runner::morphometrics() {
     co.side = m_.bone.side == "L" ? morpho::Side::Left : morpho::Side::Right;
     if (!landmark_lists_.empty()) co.landmarks = landmark_lists_[0];
     co.name = "'" + finest->file + "'";
+    // The reference population: the subject's sex (both sexes when not recorded), the bone's side.
+    std::optional<morpho::ReferencePopulation> population;
+    if (m_.reference_population) {
+      stage_file_ = m_.reference_population->path;
+      population = morpho::ReferencePopulation::read_csv(m_.reference_population->open);
+      stage_file_.clear();
+    }
+    const morpho::Sex sex = m_.subject.sex == "F"   ? morpho::Sex::Female
+                            : m_.subject.sex == "M" ? morpho::Sex::Male
+                                                    : morpho::Sex::Unknown;
     for (const morpho::CatalogMeasurement& c : morpho::measure_catalog(*finest->mesh, co)) {
       if (c.value_mm) {
         ojson e = {
             {"name", c.name}, {"value", *c.value_mm}, {"unit", c.unit}, {"method", c.method}, {"id", c.id}};
         if (!c.goldman_column.empty()) e["goldman_column"] = c.goldman_column;
         e["definition"] = c.definition;
+        // goldman_column is side-qualified ("LTML"); the population is asked for the base ("TML").
+        const std::string base = c.goldman_column.size() > 1 ? c.goldman_column.substr(1) : "";
+        if (population && !base.empty() && population->has_column(base)) {
+          if (const auto cmp = population->compare(base, sex, co.side, *c.value_mm)) {
+            e["reference"] = {{"population", fs::path(m_.reference_population->path).filename().string()},
+                              {"column", c.goldman_column},
+                              {"sex", sex == morpho::Sex::Unknown ? "both" : morpho::to_string(sex)},
+                              {"n", cmp->stats.n},
+                              {"mean_mm", cmp->stats.mean_mm},
+                              {"sd_mm", cmp->stats.sd_mm},
+                              {"z", cmp->z},
+                              {"percentile", cmp->percentile},
+                              {"implausible", cmp->implausible}};
+            if (cmp->implausible) {
+              char text[160];
+              std::snprintf(text, sizeof text, ": %.2f mm is z = %+.2f against %lld %s values of ", *c.value_mm,
+                            cmp->z, static_cast<long long>(cmp->stats.n), c.goldman_column.c_str());
+              diagnostics_.push_back({{"code", "sample.measurement_implausible"},
+                                      {"message", c.id + text + m_.reference_population->path +
+                                                      " (|z| > 3: a wrong unit, a broken landmark, or a rare bone)"}});
+            }
+          }
+        }
         ms.push_back(e);
         digital.emplace_back(c.name, *c.value_mm);
       } else {
@@ -991,6 +1028,7 @@ RunSummary Runner::run() {
   for (const ManifestFile& f : m_.scans) inputs.push_back(f.open);
   for (const ManifestFile& f : m_.landmarks) inputs.push_back(f.open);
   if (m_.caliper) inputs.push_back(m_.caliper->open);
+  if (m_.reference_population) inputs.push_back(m_.reference_population->open);
   for (const std::string& in : inputs) {
     fs::path folder = fs::path(in).parent_path();
     if (folder.empty()) folder = ".";
@@ -1052,7 +1090,7 @@ RunSummary Runner::run() {
   }
   timings_["total"] = seconds_since(start_);
   ojson inputs_list = ojson::array();
-  for (const char* role : {"scans", "landmarks", "caliper"})
+  for (const char* role : {"scans", "landmarks", "caliper", "reference_population"})
     if (inputs_.contains(role))
       for (const ojson& in : inputs_[role])
         inputs_list.push_back({{"path", in["path"]}, {"sha256", in["sha256"]}, {"bytes", in["bytes"]}});

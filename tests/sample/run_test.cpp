@@ -385,6 +385,50 @@ TEST(SampleRun, AFailedStageKeepsTheOutputsBeforeIt) {
   for (const std::string& b : bad) ADD_FAILURE() << "not in docs/report.schema.json: " << b;
 }
 
+// With a reference population, each catalog measurement that has a Goldman column is placed in
+// it: here a hand-made Goldman-layout file whose left tibiae (LTML) are 30, 40 and 50 mm long
+// (mean 40, SD 10), against which the ellipsoid (taken as a left tibia; maximum length 2a = 40 mm)
+// must get z = (length - 40) / 10 and the mid-rank percentile of its length among the three.
+TEST(SampleRun, CatalogMeasurementsArePlacedInTheReferencePopulation) {
+  Scene& s = scene();
+  test::write_text(s.dir.file("reference.csv"), "Sex,LTML,RTML\n1,30,31\n0,40,\n1,50,52\n");
+  json m = s.manifest;
+  m["bone"]["name"] = "tibia";
+  m["reference_population"] = "reference.csv";
+  test::write_text(s.dir.file("referenced.json"), m.dump());
+  RunOptions ro;
+  ro.out_dir = s.dir.file("referenced");
+  ro.write_html = false;
+  const RunSummary r = run_sample(read_manifest(s.dir.file("referenced.json")), ro);
+  ASSERT_EQ(r.status, "ok") << r.error;
+  const json report = read_json(s.dir.file("referenced/report.json"));
+  const json* length = nullptr;
+  for (const json& e : report["morphometrics"]["measurements"])
+    if (e.value("id", "") == "tibia.maximum_length") length = &e;
+  ASSERT_NE(length, nullptr) << report["morphometrics"]["measurements"].dump();
+  const double value = (*length)["value"];
+  EXPECT_NEAR(value, 2 * kA, 0.1);
+  const json& ref = (*length)["reference"];
+  EXPECT_EQ(ref["column"], "LTML");
+  EXPECT_EQ(ref["sex"], "both");  // the subject's sex is not recorded
+  EXPECT_EQ(ref["n"], 3);
+  EXPECT_DOUBLE_EQ(ref["mean_mm"].get<double>(), 40.0);
+  EXPECT_DOUBLE_EQ(ref["sd_mm"].get<double>(), 10.0);
+  EXPECT_NEAR(ref["z"].get<double>(), (value - 40.0) / 10.0, 1e-12);
+  const double below = (value > 30) + (value > 40) + (value > 50);
+  const double equal = (value == 30) + (value == 40) + (value == 50);
+  EXPECT_NEAR(ref["percentile"].get<double>(), 100 * (below + equal / 2) / 3, 1e-9);
+  EXPECT_EQ(ref["implausible"], false);
+  // The reference file is an input: hashed in the report's provenance.
+  bool listed = false;
+  for (const json& in : report["provenance"]["inputs"]) listed = listed || in["path"] == "reference.csv";
+  EXPECT_TRUE(listed);
+  std::vector<std::string> bad;
+  const json schema = read_json(std::string(OSTEON_FIXTURES_DIR) + "/../docs/report.schema.json");
+  check_declared(report, schema, schema, "", bad);
+  for (const std::string& b : bad) ADD_FAILURE() << "not in docs/report.schema.json: " << b;
+}
+
 TEST(SampleRun, APassThatIsAllSlabFailsTheCleanStage) {
   test::TempDir dir;
   // A flat grid with upward normals: the support plane and nothing on it.

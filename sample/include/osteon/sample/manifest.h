@@ -73,6 +73,9 @@ struct Manifest {
   /// inline as a 4x4 row-major matrix.
   std::vector<Eigen::Isometry3d> initial_poses;
   std::optional<ManifestFile> caliper;
+  /// A Goldman-layout CSV (morpho/reference_population.h) in which every catalog measurement is
+  /// placed as a z-score and percentile of the subject's sex (both when unknown) and the bone's side.
+  std::optional<ManifestFile> reference_population;
   /// The effective pipeline parameters: defaults, then the manifest's "parameters", then its
   /// "levels_of_detail".
   recon::ParameterSettings parameters;
