@@ -149,6 +149,18 @@ double quantile(const Eigen::Ref<const Eigen::VectorXd>& values, double p, const
   return SortedSample(values, weights).quantile(p);
 }
 
+std::vector<double> quantiles(const Eigen::Ref<const Eigen::VectorXd>& values, const std::vector<double>& ps,
+                              const Eigen::VectorXd* weights) {
+  for (const double p : ps)
+    if (!(p >= 0 && p <= 1)) throw InvalidInput("metrics::quantiles: p must be in [0, 1], got " + std::to_string(p));
+  check_sample(values, weights, "metrics::quantiles");
+  const SortedSample sorted(values, weights);
+  std::vector<double> out;
+  out.reserve(ps.size());
+  for (const double p : ps) out.push_back(sorted.quantile(p));
+  return out;
+}
+
 namespace {
 
 ValueSummary summarize_sorted(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights,

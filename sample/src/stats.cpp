@@ -3,7 +3,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numeric>
 
 #include "osteon/metrics/statistics.h"
 
@@ -63,42 +62,14 @@ Stats make_stats(const Eigen::VectorXd& d, const Eigen::VectorXd* s, const Eigen
     st.histogram_counts = ds.histogram.counts;
   }
 
-  // 101 weighted Hazen quantiles of the kept |d| from one sort: value k (sorted) sits at the
-  // plotting position (S_k - w_k / 2) / W; linear between positions, clamped at the ends (the
-  // definition of metrics::quantile, without sorting 101 times).
-  std::sort(kept.begin(), kept.end(),
-            [&](Eigen::Index a, Eigen::Index b) { return d[a] < d[b] || (d[a] == d[b] && a < b); });
-  std::vector<double> value(kept.size()), position(kept.size());
-  double total = 0;
-  for (Eigen::Index i : kept) total += w ? (*w)[i] : 1.0;
-  double cumulative = 0;
+  // 101 weighted Hazen quantiles of the kept |d| (metrics' definition, one sort).
+  Eigen::VectorXd kept_d(static_cast<Eigen::Index>(kept.size())), kept_w(kept_d.size());
   for (std::size_t k = 0; k < kept.size(); ++k) {
-    const double wk = w ? (*w)[kept[k]] : 1.0;
-    cumulative += wk;
-    value[k] = d[kept[k]];
-    position[k] = (cumulative - wk / 2) / total;
+    kept_d[static_cast<Eigen::Index>(k)] = d[kept[k]];
+    kept_w[static_cast<Eigen::Index>(k)] = w ? (*w)[kept[k]] : 1.0;
   }
-  for (int q = 0; q <= 100; ++q) {
-    const double p = q / 100.0;
-    st.quantile_p.push_back(p);
-    if (value.empty()) {
-      st.quantile_value_mm.push_back(0);
-      continue;
-    }
-    double v;
-    if (p <= position.front()) {
-      v = value.front();
-    } else if (p >= position.back()) {
-      v = value.back();
-    } else {
-      const std::size_t hi =
-          static_cast<std::size_t>(std::upper_bound(position.begin(), position.end(), p) - position.begin());
-      const std::size_t lo = hi - 1;
-      const double span = position[hi] - position[lo];
-      v = span > 0 ? value[lo] + (value[hi] - value[lo]) * (p - position[lo]) / span : value[hi];
-    }
-    st.quantile_value_mm.push_back(v);
-  }
+  for (int q = 0; q <= 100; ++q) st.quantile_p.push_back(q / 100.0);
+  st.quantile_value_mm = metrics::quantiles(kept_d, st.quantile_p, w ? &kept_w : nullptr);
   return st;
 }
 

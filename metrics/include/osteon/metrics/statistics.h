@@ -32,6 +32,10 @@ struct ValueSummary {
 double quantile(const Eigen::Ref<const Eigen::VectorXd>& values, double p,
                 const Eigen::VectorXd* weights = nullptr);
 
+/// quantile() at every p of `ps`, from one sort.
+std::vector<double> quantiles(const Eigen::Ref<const Eigen::VectorXd>& values, const std::vector<double>& ps,
+                              const Eigen::VectorXd* weights = nullptr);
+
 /// Throws InvalidInput on NaN/Inf values, negative or non-finite weights, or a weight vector of
 /// the wrong size. An empty sample (or zero total weight) gives count 0 and zeros elsewhere.
 ValueSummary summarize(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights = nullptr);
