@@ -45,19 +45,9 @@ AgreementTable parse_agreement_csv(std::string_view text, const std::string& pat
     index.fill(-1);
     std::size_t n_fields = 0;
     bool header_seen = false;
-    std::vector<std::string> fields;
     // (sample, measurement, method, trial) -> line of its first row, to name both duplicates.
     std::map<std::tuple<std::string, std::string, std::string, std::string>, std::int64_t> seen;
-    std::int64_t line_number = 0;
-    std::size_t pos = 0;
-    while (pos <= text.size()) {
-        std::size_t end = text.find('\n', pos);
-        if (end == std::string_view::npos) end = text.size();
-        const std::string_view line = trim_csv_blank(text.substr(pos, end - pos));
-        ++line_number;
-        pos = end + 1;
-        if (line.empty() || line.front() == '#') continue;
-        if (!split_csv_line(line, fields)) throw FileError::at_line(path, line_number, "unterminated quoted field");
+    for_each_csv_record(text, path, [&](std::int64_t line_number, const std::vector<std::string>& fields) {
         if (!header_seen) {
             header_seen = true;
             n_fields = fields.size();
@@ -90,7 +80,7 @@ AgreementTable parse_agreement_csv(std::string_view text, const std::string& pat
                 for (const auto& s : ignored) list += (list.empty() ? "'" : ", '") + s + "'";
                 out.diagnostics.push_back({"agree.ignored_columns", path + ": ignored column(s) " + list});
             }
-            continue;
+            return;
         }
         if (fields.size() != n_fields) {
             throw FileError::at_line(path, line_number,
@@ -132,7 +122,7 @@ AgreementTable parse_agreement_csv(std::string_view text, const std::string& pat
                                          (out.has_trial ? "" : " (add a trial column for repeated measurements)"));
         }
         out.rows.push_back(std::move(o));
-    }
+    });
     if (!header_seen) {
         throw FileError(path, "", "is empty (expected a header sample,measurement,method,value[,trial])");
     }

@@ -1,5 +1,7 @@
-// The one CSV line splitter of osteon (landmark and agreement tables).
+// The one CSV line splitter and record walker of osteon (landmark and agreement tables).
 #include "osteon/core/csv.h"
+
+#include "osteon/core/error.h"
 
 namespace osteon {
 
@@ -41,6 +43,23 @@ bool split_csv_line(std::string_view line, std::vector<std::string>& fields) {
   if (quoted) return false;
   fields.push_back(was_quoted ? field : std::string(trim_csv_blank(field)));
   return true;
+}
+
+void for_each_csv_record(std::string_view text, const std::string& name,
+                         const std::function<void(std::int64_t, const std::vector<std::string>&)>& record) {
+  std::vector<std::string> fields;
+  std::int64_t line_number = 0;
+  std::size_t pos = 0;
+  while (pos <= text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    const std::string_view line = trim_csv_blank(text.substr(pos, end - pos));
+    ++line_number;
+    pos = end + 1;
+    if (line.empty() || line.front() == '#') continue;
+    if (!split_csv_line(line, fields)) throw FileError::at_line(name, line_number, "unterminated quoted field");
+    record(line_number, fields);
+  }
 }
 
 }  // namespace osteon

@@ -39,18 +39,8 @@ LandmarkSet parse_csv(std::string_view text, const std::string& name, double sca
   LandmarkSet out;
   std::vector<Eigen::Vector3d> points;
   std::set<std::string> seen;
-  std::vector<std::string> fields;
   bool header_seen = false;
-  std::int64_t line_number = 0;
-  std::size_t pos = 0;
-  while (pos <= text.size()) {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    const std::string_view line = trim_csv_blank(text.substr(pos, end - pos));
-    ++line_number;
-    pos = end + 1;
-    if (line.empty() || line.front() == '#') continue;
-    if (!split_csv_line(line, fields)) throw FileError::at_line(name, line_number, "unterminated quoted field");
+  for_each_csv_record(text, name, [&](std::int64_t line_number, const std::vector<std::string>& fields) {
     if (!header_seen) {
       // The header names the columns; only its column count is checked (name,x,y,z or similar).
       if (fields.size() != 4) {
@@ -59,7 +49,7 @@ LandmarkSet parse_csv(std::string_view text, const std::string& name, double sca
             "header must have 4 columns (name,x,y,z), found " + std::to_string(fields.size()));
       }
       header_seen = true;
-      continue;
+      return;
     }
     if (fields.size() != 4) {
       throw FileError::at_line(name, line_number,
@@ -74,7 +64,7 @@ LandmarkSet parse_csv(std::string_view text, const std::string& name, double sca
       out.names.push_back(fields[0]);
       points.push_back(Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN()));
       missing->push_back(true);
-      continue;
+      return;
     }
     Eigen::Vector3d p;
     for (int k = 0; k < 3; ++k) {
@@ -88,7 +78,7 @@ LandmarkSet parse_csv(std::string_view text, const std::string& name, double sca
     out.names.push_back(fields[0]);
     points.push_back(p * scale_to_mm);
     if (missing) missing->push_back(false);
-  }
+  });
   if (points.empty())
     throw FileError(name, "", "holds no landmark (expected a header line, then name,x,y,z lines)");
   out.P.resize(static_cast<Eigen::Index>(points.size()), 3);
