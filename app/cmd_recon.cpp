@@ -513,6 +513,8 @@ void run_recon(ReconCommand& c) {
   write_file_atomically(out("provenance.json"), prov.dump(2) + "\n");
 
   if (!failure.empty()) {
+    // Scripts asked for recon.json on stdout: they get it after a failure too (status "failed").
+    if (c.json_out) std::cout << summary.dump(2) << '\n';
     std::string kept;
     for (const auto& [key, value] : outputs.items()) kept += (kept.empty() ? "" : ", ") + fs::path(value["path"].get<std::string>()).filename().string();
     throw InvalidInput(failure + " (stage " + failed_stage + "; kept in '" + c.out_dir + "': " +
@@ -615,7 +617,7 @@ void add_recon(CLI::App& app) {
                       "--config and flags override its parameters")
       ->check(CLI::ExistingFile);
   command->add_flag("--quiet", c->quiet, "No progress on stderr");
-  command->add_flag("--json", c->json_out, "Print recon.json (schema osteon.recon/1) instead of the summary");
+  command->add_flag("--json", c->json_out, "Print recon.json (schema osteon.recon/1) instead of the summary, also after a failure (status \"failed\", exit 1)");
   c->crop_box_option = command
                            ->add_option("--crop-box", c->crop_box,
                                         "Clean: keep only points inside XMIN YMIN ZMIN XMAX YMAX ZMAX [mm], each pass's frame")

@@ -257,8 +257,13 @@ TEST_F(CliRecon, BadInputExitsOneNamingThePass) {
   // No overlap: an initial pose 1 m away; ICP fails, no poses.json, the clean stage's report kept.
   test::write_text(dir_->file("far.txt"), "1 0 0 1000\n0 1 0 0\n0 0 1 0\n0 0 0 1\n");
   r = run_osteon("recon --scan " + shell_quote(scan(1)) + " --scan " + shell_quote(scan(2)) + " --initial " +
-                 shell_quote(dir_->file("far.txt")) + out);
+                 shell_quote(dir_->file("far.txt")) + out + " --json");
   EXPECT_EQ(r.exit_code, 1);
+  // --json: recon.json on stdout also after a failure, so a script can read what failed.
+  const nlohmann::json printed = nlohmann::json::parse(r.out, nullptr, false);
+  ASSERT_FALSE(printed.is_discarded()) << r.out;
+  EXPECT_EQ(printed["status"], "failed");
+  EXPECT_EQ(printed["failed_stage"], "align");
   EXPECT_NE(r.err.find("pass 2 ('" + scan(2) + "'): ICP onto pass 1"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("recon.icp.no_overlap"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir_->file("bad/poses.json")));
