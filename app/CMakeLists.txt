@@ -21,9 +21,11 @@ add_executable(osteon
   cmd_run.cpp
   cmd_morpho.cpp
   cmd_morpho_agree.cpp
+  cmd_morpho_gpa.cpp
   cmd_morpho_landmarks.cpp
   cmd_morpho_measure.cpp
   cmd_morpho_pose.cpp
+  cmd_morpho_skeleton.cpp
   cmd_scan_sim.cpp)
 target_include_directories(osteon PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated" .)
 target_link_libraries(osteon PRIVATE

@@ -47,6 +47,10 @@ void add_morpho_landmarks(CLI::App& app);
 void add_morpho_pose(CLI::App& app);
 /// `osteon morpho measure`: osteometric measurements of a long bone (cmd_morpho_measure.cpp).
 void add_morpho_measure(CLI::App& app);
+/// `osteon morpho gpa`: generalized Procrustes analysis and shape PCA (cmd_morpho_gpa.cpp).
+void add_morpho_gpa(CLI::App& app);
+/// `osteon morpho skeleton`: a subject's bones in one ground-frame scene (cmd_morpho_skeleton.cpp).
+void add_morpho_skeleton(CLI::App& app);
 
 /// Options every subcommand that reads geometry shares: `--unit` and `--format`.
 struct InputOptions {

@@ -10,7 +10,8 @@ CLI::App& morpho_group(CLI::App& app) {
   const auto named_morpho = [](CLI::App* command) { return command->get_name() == "morpho"; };
   if (auto existing = app.get_subcommands(named_morpho); !existing.empty()) return *existing.front();
   CLI::App* morpho = app.add_subcommand(
-      "morpho", "Morphometrics: landmark files, osteometric measurements, agreement statistics, poses.");
+      "morpho", "Morphometrics: landmark files, osteometric measurements, agreement statistics, poses, Procrustes "
+      "analysis, skeleton scenes.");
   morpho->require_subcommand(1);
   return *morpho;
 }

@@ -41,6 +41,8 @@ int main(int argc, char** argv) {
   osteon::cli::add_morpho_landmarks(app);
   osteon::cli::add_morpho_pose(app);
   osteon::cli::add_morpho_measure(app);
+  osteon::cli::add_morpho_gpa(app);
+  osteon::cli::add_morpho_skeleton(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -12,6 +12,8 @@ osteon_add_library(morpho
     src/sphere_fit.cpp
     src/catalog.cpp
     src/reference_population.cpp
+    src/procrustes.cpp
+    src/skeleton.cpp
   PUBLIC_DEPS osteon::core
   # metrics: mass properties decide whether a mesh bounds a volume (pose); Ceres: sphere fit.
   PRIVATE_DEPS nlohmann_json::nlohmann_json osteon::metrics Ceres::ceres)

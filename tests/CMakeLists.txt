@@ -164,3 +164,13 @@ osteon_add_test_executable(osteon_morpho_tests
     morpho/landmarks_cli_test.cpp
   DEPS osteon::morpho osteon::core nlohmann_json::nlohmann_json)
 add_dependencies(osteon_morpho_tests osteon)
+
+# Morphometrics: Procrustes analysis and shape PCA (independent closed forms), the skeleton scene
+# (VHF left leg), and `osteon morpho gpa` / `osteon morpho skeleton`.
+osteon_add_test_executable(osteon_morpho_shape_tests
+  SOURCES
+    morpho/procrustes_test.cpp
+    morpho/skeleton_test.cpp
+    morpho/cli_shape_test.cpp
+  DEPS osteon::morpho osteon::core nlohmann_json::nlohmann_json)
+add_dependencies(osteon_morpho_shape_tests osteon)

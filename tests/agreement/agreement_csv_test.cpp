@@ -163,5 +163,46 @@ TEST(AnalyzeAgreement, OptionsOutOfRangeThrow) {
     EXPECT_THROW(analyze_agreement(t, o), InvalidInput);
 }
 
+// The bundled fixture (the README tour's input) is Bland & Altman (1986), Lancet 327:307-310,
+// Table 1: its first readings must reproduce the paper's worked example through the CSV path,
+// p. 308-309: mean difference (Wright − mini Wright) -2.1 l/min, SD 38.8, limits (± 2 SD) -79.7
+// to 75.5; "Precision of estimated limits of agreement": SE of the limits sqrt(3 s²/n) = 16.3,
+// t(16) = 2.12, 95% CIs -114.3 to -45.1 and 40.9 to 110.1 l/min (from the rounded values,
+// hence the 0.2 tolerance).
+TEST(AnalyzeAgreement, BundledPefrFixtureReproducesBlandAltman1986) {
+    const AgreementTable all = read_agreement_csv(std::string(OSTEON_FIXTURES_DIR) + "/agreement/pefr_bland_altman_1986.csv");
+    ASSERT_TRUE(all.has_trial);
+    ASSERT_EQ(all.rows.size(), 68u);
+    AgreementTable first;
+    first.path = all.path;
+    double sum_wright = 0, sum_mini = 0;
+    for (const Observation& o : all.rows) {
+        if (o.trial != "1") continue;
+        Observation copy = o;
+        copy.trial.clear();
+        first.rows.push_back(copy);
+        (o.method == "wright" ? sum_wright : sum_mini) += o.value;
+    }
+    // Column sums of Table 1, first readings.
+    EXPECT_EQ(sum_wright, 7656.0);
+    EXPECT_EQ(sum_mini, 7692.0);
+    AgreementOptions options;
+    options.pair.loa_multiplier = 2.0;
+    const AgreementResult r = analyze_agreement(first, options);
+    ASSERT_EQ(r.measurements.size(), 1u);
+    const MeasurementAgreement& m = r.measurements[0];
+    ASSERT_TRUE(m.pair.has_value());
+    EXPECT_EQ(m.n, 17);
+    EXPECT_EQ(m.methods, (std::vector<std::string>{"mini_wright", "wright"}));
+    EXPECT_NEAR(m.pair->bias.value, -2.1, 0.05);
+    EXPECT_NEAR(m.pair->sd_difference, 38.8, 0.05);
+    EXPECT_NEAR(m.pair->loa_lower.value, -79.7, 0.1);
+    EXPECT_NEAR(m.pair->loa_upper.value, 75.5, 0.1);
+    EXPECT_NEAR(m.pair->loa_lower.ci_low, -114.3, 0.2);
+    EXPECT_NEAR(m.pair->loa_lower.ci_high, -45.1, 0.2);
+    EXPECT_NEAR(m.pair->loa_upper.ci_low, 40.9, 0.2);
+    EXPECT_NEAR(m.pair->loa_upper.ci_high, 110.1, 0.2);
+}
+
 }  // namespace
 }  // namespace osteon::agreement
