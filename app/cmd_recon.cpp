@@ -44,6 +44,7 @@
 #include "osteon/core/error.h"
 #include "osteon/core/hash.h"
 #include "osteon/core/io.h"
+#include "osteon/core/range_grid.h"
 #include "osteon/core/landmarks.h"
 #include "osteon/core/topology.h"
 #include "osteon/recon/parameters.h"
@@ -278,7 +279,8 @@ void run_recon(ReconCommand& c) {
     static const std::vector<std::pair<std::string, std::string>> prefixes = {
         {"CleanOptions::", "clean"},       {"IcpOptions::", "icp"},         {"CoarseAlignOptions::", "coarse"},
         {"OutlierOptions::", "outliers"},  {"PoissonOptions::", "poisson"}, {"RemeshOptions::", "remesh"},
-        {"LandmarkAlignOptions::", "landmarks"}, {"SmoothOptions::", "smooth"}, {"NormalOptions::", "normals"}};
+        {"LandmarkAlignOptions::", "landmarks"}, {"SmoothOptions::", "smooth"}, {"NormalOptions::", "normals"},
+        {"JointAlignOptions::", "joint"}};
     for (const auto& [prefix, name] : prefixes)
       if (message.find(prefix) != std::string::npos) section = name;
     std::vector<std::pair<std::string, std::string>> names;
@@ -293,7 +295,8 @@ void run_recon(ReconCommand& c) {
     }
     return in_flag_terms(message,
                          {"CleanOptions::", "IcpOptions::", "OutlierOptions::", "CoarseAlignOptions::", "PoissonOptions::",
-                          "RemeshOptions::", "LandmarkAlignOptions::", "SmoothOptions::", "NormalOptions::", "PipelineOptions::",
+                          "RemeshOptions::", "LandmarkAlignOptions::", "SmoothOptions::", "NormalOptions::",
+                          "JointAlignOptions::", "PipelineOptions::",
                           "recon::run_pipeline: "},
                          names);
   };
@@ -350,6 +353,18 @@ void run_recon(ReconCommand& c) {
     if (data.mesh.n_faces() > 0) {
       diagnostics.push_back({"recon.faces_ignored", "'" + in->path + "' holds " + std::to_string(data.mesh.n_faces()) +
                                                         " triangles: only its vertices are used"});
+    }
+    // A Stanford range image without normals: the normals of its grid triangulation, facing the
+    // scanner, as osteon align takes them (osteon/core/range_grid.h).
+    if (data.mesh.N.rows() == 0 && data.range_grid && data.mesh.n_faces() == 0) {
+      try {
+        data.mesh.N = triangulate_range_grid(data.mesh.V, *data.range_grid).N;
+      } catch (const InvalidInput& e) {
+        throw FileError(in->path, "range_grid", e.what());
+      }
+      diagnostics.push_back({"recon.range_grid_normals", "'" + in->path +
+                                                             "' has no normals: using those of its range grid "
+                                                             "triangulation, facing the scanner (+z)"});
     }
     PointCloud cloud;
     cloud.P = std::move(data.mesh.V);
@@ -540,8 +555,20 @@ void run_recon(ReconCommand& c) {
     std::cout << "  align    pass " << k + 1 << ": from " << a.source;
     if (a.landmarks) std::cout << " (" << a.landmarks->names.size() << " matched, RMS " << fixed(a.landmarks->rms_mm, 3) << " mm)";
     if (a.coarse) std::cout << " (inliers " << fixed(a.coarse->inlier_fraction, 3) << ")";
+    if (a.reference > 0) std::cout << ", onto pass " << a.reference + 1;
     std::cout << ", ICP " << a.icp->iterations << " iterations, RMS " << fixed(a.icp->rms_mm, 4) << " mm, overlap "
               << fixed(a.icp->overlap_fraction, 3) << "; rotation " << fixed(rotation_deg(a.first_from_pass), 4) << " deg\n";
+  }
+  if (result.joint) {
+    const recon::JointAlignResult& j = *result.joint;
+    double max_rotation = 0, max_move = 0;
+    for (std::size_t k = 0; k < j.rotation_change_deg.size(); ++k) {
+      max_rotation = std::max(max_rotation, j.rotation_change_deg[k]);
+      max_move = std::max(max_move, j.centroid_change_mm[k]);
+    }
+    std::cout << "  joint    " << (j.converged ? "converged" : "not converged (pairwise poses kept)") << " in "
+              << j.iterations << " iterations, " << j.n_linked_pairs << " linked pairs; moved passes by up to "
+              << fixed(max_rotation, 4) << " deg, " << fixed(max_move, 4) << " mm\n";
   }
   std::cout << "  merge    " << result.merged.n_points() << " points\n";
   if (result.outliers) {

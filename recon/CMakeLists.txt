@@ -1,5 +1,5 @@
 # osteon_recon: the reconstruction pipeline (issue 4). PCL only in src/detail/pcl_plane.cpp and pcl_fpfh.cpp,
-# nanoflann only in src/detail/kd_tree.cpp, CGAL only in src/remesh.cpp and src/smooth.cpp, Open3D only in src/poisson.cpp; public headers
+# nanoflann only in src/detail/kd_tree.cpp, Ceres only in src/joint_align.cpp, CGAL only in src/remesh.cpp and src/smooth.cpp, Open3D only in src/poisson.cpp; public headers
 # include Eigen and osteon/core only.
 # PCL's sample_consensus module is not among the components the top level asks for.
 find_package(PCL 1.13 REQUIRED COMPONENTS common sample_consensus features search kdtree)
@@ -21,16 +21,19 @@ osteon_add_library(recon
     src/coarse_align.cpp
     src/filter.cpp
     src/icp.cpp
+    src/joint_align.cpp
     src/parameters.cpp
     src/pipeline.cpp
     src/poisson.cpp
     src/remesh.cpp
     src/smooth.cpp
+    src/detail/icp_pairs.cpp
     src/detail/kd_tree.cpp
     src/detail/pcl_fpfh.cpp
     src/detail/pcl_plane.cpp
   PUBLIC_DEPS osteon::core
-  PRIVATE_DEPS osteon_recon_pcl osteon_recon_open3d nanoflann::nanoflann TBB::tbb CGAL::CGAL nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS osteon_recon_pcl osteon_recon_open3d nanoflann::nanoflann TBB::tbb CGAL::CGAL nlohmann_json::nlohmann_json
+    Ceres::ceres)
 
 # smooth.cpp: CGAL's jet fits need its Eigen SVD (CGAL_EIGEN3_ENABLED; Eigen is a public dependency
 # of osteon_core), and its Point_set_processing_3 loops run on TBB (CGAL_LINKED_WITH_TBB; TBB is

@@ -69,6 +69,7 @@ osteon_add_test_executable(osteon_recon_tests
     recon/coarse_align_test.cpp
     recon/filter_test.cpp
     recon/icp_test.cpp
+    recon/joint_align_test.cpp
     recon/poisson_test.cpp
     recon/pipeline_test.cpp
     recon/remesh_test.cpp

@@ -6,10 +6,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
-#include "detail/kd_tree.h"
+#include "detail/icp_pairs.h"
 #include "osteon/core/error.h"
 
 namespace osteon::recon {
@@ -28,163 +29,8 @@ void require(bool ok, const char* name, const char* range, double value) {
     throw InvalidInput(std::string("IcpOptions::") + name + " must be " + range + ", got " + number(value));
 }
 
-// Checks one cloud's positions and (if present) normals; returns unit normals (empty if none).
-Points3 checked_unit_normals(const PointCloud& cloud, const char* which, bool normals_required) {
-  const std::string prefix = std::string("recon::refine_icp: the ") + which + " cloud ";
-  if (cloud.P.rows() == 0) throw InvalidInput(prefix + "is empty");
-  if (!cloud.P.allFinite()) {
-    for (Eigen::Index i = 0; i < cloud.P.rows(); ++i)
-      if (!cloud.P.row(i).allFinite())
-        throw InvalidInput(prefix + "has a non-finite coordinate at point " + std::to_string(i));
-  }
-  if (!cloud.has_normals()) {
-    if (normals_required)
-      throw InvalidInput(prefix + "has no normals (point-to-plane ICP needs the fixed cloud's normals)");
-    return {};
-  }
-  if (cloud.N.rows() != cloud.P.rows()) {
-    throw InvalidInput(prefix + "has " + std::to_string(cloud.N.rows()) + " normals for " +
-                       std::to_string(cloud.P.rows()) + " points");
-  }
-  Points3 N(cloud.N.rows(), 3);
-  for (Eigen::Index i = 0; i < cloud.N.rows(); ++i) {
-    const Eigen::Vector3d n = cloud.N.row(i).transpose();
-    if (!n.allFinite()) throw InvalidInput(prefix + "has a non-finite normal at point " + std::to_string(i));
-    const double length = n.norm();
-    if (!(length > 1e-12)) throw InvalidInput(prefix + "has a zero normal at point " + std::to_string(i));
-    N.row(i) = (n / length).transpose();
-  }
-  return N;
-}
-
-// The correspondences of the moving samples under one pose, gated, trimmed and weighted.
-struct Pairs {
-  std::vector<Eigen::Vector3d> p;  // moving sample in the fixed frame
-  std::vector<Eigen::Vector3d> n;  // unit fixed normal
-  std::vector<double> r;           // (p - q) . n [mm]
-  std::vector<double> w;           // robust weight (0: outlier)
-  std::int64_t n_pairs = 0, n_inliers = 0;
-  double scale_mm = 0, rms_mm = 0;
-};
-
-class Matcher {
- public:
-  Matcher(const PointCloud& moving, const Points3& moving_N, const PointCloud& fixed, const Points3& fixed_N,
-          const IcpOptions& o)
-      : moving_(moving), moving_N_(moving_N), fixed_(fixed), fixed_N_(fixed_N), o_(o),
-        index_(fixed.P, all_rows(fixed.P.rows())) {
-    for (Eigen::Index i = 0; i < moving.P.rows(); i += static_cast<Eigen::Index>(o.moving_step)) samples_.push_back(i);
-    k_ = o.loss_k > 0 ? o.loss_k : (o.loss == IcpLoss::Huber ? 1.345 : 4.685);
-    cos_max_ = std::cos(o.max_normal_angle_rad);
-    // The fixed cloud's spacing: the spacing sqrt(1 / density) of a uniform planar sample with
-    // the density seen by the 8th nearest neighbour, sqrt(pi / 8) r_8, with r_8 the median over a
-    // strided subsample (overlapping views put near-duplicates closer than the spacing).
-    const Eigen::Index n = fixed.P.rows();
-    const Eigen::Index stride = std::max<Eigen::Index>(1, n / 2000);
-    std::vector<double> r8;
-    std::vector<std::uint32_t> positions;
-    std::vector<double> d_sq;
-    for (Eigen::Index i = 0; i < n; i += stride) {
-      index_.nearest_k(fixed.P.row(i).transpose(), 9, positions, d_sq);  // itself and 8 others
-      if (d_sq.size() == 9) r8.push_back(std::sqrt(d_sq[8]));
-    }
-    if (!r8.empty()) {
-      const std::size_t mid = r8.size() / 2;
-      std::nth_element(r8.begin(), r8.begin() + static_cast<std::ptrdiff_t>(mid), r8.end());
-      spacing_mm_ = std::sqrt(kPi / 8.0) * r8[mid];
-    }
-    tangential_gate_mm_ = o.max_tangential_distance_mm > 0 ? o.max_tangential_distance_mm : 2.0 * spacing_mm_;
-  }
-
-  double spacing_mm() const { return spacing_mm_; }
-  double tangential_gate_mm() const { return tangential_gate_mm_; }
-
-  std::int64_t n_samples() const { return static_cast<std::int64_t>(samples_.size()); }
-
-  void match(const Eigen::Isometry3d& T, Pairs& out) const {
-    out = Pairs{};
-    const double max_sq = o_.max_correspondence_distance_mm * o_.max_correspondence_distance_mm;
-    const bool use_normals = moving_N_.rows() > 0 && o_.max_normal_angle_rad < kPi;
-    std::vector<double> abs_r;
-    for (const Eigen::Index i : samples_) {
-      const Eigen::Vector3d p = T * Eigen::Vector3d(moving_.P.row(i).transpose());
-      std::uint32_t position = 0;
-      double d_sq = 0;
-      if (!index_.nearest(p, position, d_sq) || !(d_sq <= max_sq)) continue;
-      const Eigen::Index j = static_cast<Eigen::Index>(position);
-      Eigen::Vector3d n = fixed_N_.row(j).transpose();
-      Eigen::Vector3d m = Eigen::Vector3d::Zero();
-      const bool have_moving_normal = moving_N_.rows() > 0;
-      if (have_moving_normal) m = T.linear() * Eigen::Vector3d(moving_N_.row(i).transpose());
-      if (use_normals && m.dot(n) < cos_max_) continue;
-      const Eigen::Vector3d q = fixed_.P.row(j).transpose();
-      const double r_fixed = (p - q).dot(n);
-      if (tangential_gate_mm_ > 0 && d_sq - r_fixed * r_fixed > tangential_gate_mm_ * tangential_gate_mm_) continue;
-      // The normals agree within the gate (or were not compared), so their sum is not small.
-      if (o_.symmetric_normals && have_moving_normal && m.dot(n) > 0) n = (n + m).normalized();
-      out.p.push_back(p);
-      out.n.push_back(n);
-      out.r.push_back((p - q).dot(n));
-    }
-    out.n_pairs = static_cast<std::int64_t>(out.r.size());
-    out.w.assign(out.r.size(), 1.0);
-    if (out.r.empty()) return;
-    // Trimming: drop the worst trim_fraction by |r| (ties broken by pair order).
-    if (o_.trim_fraction > 0) {
-      std::vector<std::size_t> order(out.r.size());
-      for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
-      std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-        const double ra = std::abs(out.r[a]), rb = std::abs(out.r[b]);
-        return ra < rb || (ra == rb && a < b);
-      });
-      const std::size_t keep = static_cast<std::size_t>(
-          std::ceil((1.0 - o_.trim_fraction) * static_cast<double>(order.size())));
-      for (std::size_t k = keep; k < order.size(); ++k) out.w[order[k]] = 0;
-    }
-    abs_r.reserve(out.r.size());
-    for (std::size_t k = 0; k < out.r.size(); ++k)
-      if (out.w[k] > 0) abs_r.push_back(std::abs(out.r[k]));
-    const std::size_t mid = abs_r.size() / 2;
-    std::nth_element(abs_r.begin(), abs_r.begin() + static_cast<std::ptrdiff_t>(mid), abs_r.end());
-    out.scale_mm = std::max(1.4826 * abs_r[mid], o_.min_robust_scale_mm);
-    const double c = k_ * out.scale_mm;
-    double sum_sq = 0;
-    for (std::size_t k = 0; k < out.r.size(); ++k) {
-      if (out.w[k] == 0) continue;
-      const double a = std::abs(out.r[k]);
-      switch (o_.loss) {
-        case IcpLoss::L2: break;
-        case IcpLoss::Huber: out.w[k] = a <= c ? 1.0 : c / a; break;
-        case IcpLoss::Tukey: {
-          const double u = a / c;
-          out.w[k] = u < 1 ? (1 - u * u) * (1 - u * u) : 0.0;
-          break;
-        }
-      }
-      if (out.w[k] > 0) {
-        ++out.n_inliers;
-        sum_sq += out.r[k] * out.r[k];
-      }
-    }
-    out.rms_mm = out.n_inliers > 0 ? std::sqrt(sum_sq / static_cast<double>(out.n_inliers)) : 0.0;
-  }
-
- private:
-  static std::vector<std::int64_t> all_rows(Eigen::Index n) {
-    std::vector<std::int64_t> rows(static_cast<std::size_t>(n));
-    for (Eigen::Index i = 0; i < n; ++i) rows[static_cast<std::size_t>(i)] = i;
-    return rows;
-  }
-
-  const PointCloud& moving_;
-  const Points3& moving_N_;
-  const PointCloud& fixed_;
-  const Points3& fixed_N_;
-  const IcpOptions& o_;
-  detail::RadiusIndex index_;
-  std::vector<Eigen::Index> samples_;
-  double k_ = 4.685, cos_max_ = 0, spacing_mm_ = 0, tangential_gate_mm_ = 0;
-};
+using detail::IcpMatcher;
+using detail::IcpPairs;
 
 }  // namespace
 
@@ -227,28 +73,33 @@ IcpResult refine_icp(const PointCloud& moving, const PointCloud& fixed, const Ei
                      const IcpOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   check_options(options);
-  const Points3 moving_N = checked_unit_normals(moving, "moving", false);
-  const Points3 fixed_N = checked_unit_normals(fixed, "fixed", true);
+  const Points3 moving_N = detail::checked_unit_normals(moving, "recon::refine_icp", "moving", false);
+  const Points3 fixed_N = detail::checked_unit_normals(fixed, "recon::refine_icp", "fixed", true);
   if (!initial_pose.matrix().allFinite()) throw InvalidInput("recon::refine_icp: the initial pose is not finite");
   const Eigen::Matrix3d R0 = initial_pose.linear();
   if (!((R0.transpose() * R0 - Eigen::Matrix3d::Identity()).norm() < 1e-6 && R0.determinant() > 0))
     throw InvalidInput("recon::refine_icp: the initial pose is not a rigid motion (rotation part not orthonormal)");
 
-  const Matcher matcher(moving, moving_N, fixed, fixed_N, options);
+  const IcpMatcher matcher(moving, moving_N, fixed, fixed_N, options);
   IcpResult result;
   result.n_moving_used = matcher.n_samples();
   result.fixed_spacing_mm = matcher.spacing_mm();
   result.tangential_gate_mm = matcher.tangential_gate_mm();
   const double n_used = static_cast<double>(result.n_moving_used);
   Eigen::Isometry3d T = initial_pose;
-  Pairs pairs;
+  IcpPairs pairs;
   bool steps_converged = false;
   bool failed = false;
   // Recent iterates, newest last, to recognise a limit cycle (see below).
   constexpr int kMaxCyclePeriod = 4;
   std::vector<Eigen::Isometry3d> recent{T};
+  // The robust scale never grows from one iteration to the next: re-estimated freely, it is
+  // coupled to the pose (the pose moves the median residual, the scale moves the weights and so
+  // the pose) and the two can flip between two states forever (docs/recon.md, "Stop").
+  double scale_cap = std::numeric_limits<double>::infinity();
   for (int it = 0; it < options.max_iterations; ++it) {
-    matcher.match(T, pairs);
+    matcher.match(T, pairs, scale_cap);
+    scale_cap = pairs.scale_mm;
     IcpIteration step;
     step.n_pairs = pairs.n_pairs;
     step.n_inliers = pairs.n_inliers;
@@ -319,7 +170,7 @@ IcpResult refine_icp(const PointCloud& moving, const PointCloud& fixed, const Ei
       break;
     }
     // A limit cycle: the correspondence set can flip between two (or a few) discrete states at a
-    // gate, trim or robust-scale boundary, and the iterates then alternate forever with steps of
+    // gate, trim or nearest-point boundary, and the iterates then alternate forever with steps of
     // constant size (seen on Stanford's bun045 onto bun000: 1.8e-7 rad, period 2). When the pose
     // comes back within the tolerances to where it was k = 2..4 steps ago, further steps cannot
     // move it: the minimum is reached up to the cycle's amplitude, which is reported.
@@ -339,7 +190,7 @@ IcpResult refine_icp(const PointCloud& moving, const PointCloud& fixed, const Ei
   }
   result.pose = T;
   if (!failed) {
-    matcher.match(T, pairs);
+    matcher.match(T, pairs, scale_cap);
     result.rms_mm = pairs.rms_mm;
     result.overlap_fraction = static_cast<double>(pairs.n_pairs) / n_used;
     result.n_inliers = pairs.n_inliers;

@@ -141,6 +141,7 @@ const std::vector<Field>& fields() {
   using IO = recon::IcpOptions;
   using KO = recon::CoarseAlignOptions;
   using OO = recon::OutlierOptions;
+  using JO = recon::JointAlignOptions;
   static const std::vector<Field> list = [] {
     std::vector<Field> f;
     // Top level.
@@ -287,6 +288,39 @@ const std::vector<Field>& fields() {
                             &PO::icp_options, &IO::max_iterations));
     f.push_back(stage_field("icp", "min_overlap_fraction", "", "", &PO::icp_options, &IO::min_overlap_fraction));
     f.push_back(stage_field("icp", "min_inliers", "", "", &PO::icp_options, &IO::min_inliers));
+    // Alignment order and the joint refinement of three or more passes.
+    {
+      Field reference;
+      reference.section = "align";
+      reference.key = "reference";
+      reference.flag = "--align-reference";
+      reference.kind = Kind::Text;
+      reference.help = "The pass each pass is aligned onto: first (pass 1), previous (a chain) or best (the most overlapping earlier pass)";
+      reference.member = "align_reference";
+      reference.get = [](const Settings& s) { return ojson(std::string(recon::to_string(s.pipeline.align_reference))); };
+      reference.set = [](Settings& s, const json& v) {
+        const std::string name = v.is_string() ? v.get<std::string>() : "";
+        if (name == "first") s.pipeline.align_reference = recon::AlignReference::First;
+        else if (name == "previous") s.pipeline.align_reference = recon::AlignReference::Previous;
+        else if (name == "best") s.pipeline.align_reference = recon::AlignReference::Best;
+        else throw BadValue{"one of first, previous, best"};
+      };
+      f.push_back(reference);
+    }
+    f.push_back(bool_flag(top_field("joint", "enabled", "--no-joint",
+                                    "Skip the joint refinement of all poses (three or more passes)", &PO::joint_refinement,
+                                    "joint_refinement"),
+                          false));
+    f.push_back(stage_field("joint", "max_iterations", "--joint-max-iterations",
+                            "Joint refinement: outer iterations (correspondences found again), >= 1", &PO::joint_options,
+                            &JO::max_iterations));
+    f.push_back(stage_field("joint", "max_solver_iterations", "", "", &PO::joint_options, &JO::max_solver_iterations));
+    f.push_back(stage_field("joint", "min_pair_overlap_fraction", "--joint-min-overlap",
+                            "Joint refinement: least overlap that links two passes, in [0, 1]", &PO::joint_options,
+                            &JO::min_pair_overlap_fraction));
+    f.push_back(stage_field("joint", "rotation_tolerance_rad", "", "", &PO::joint_options, &JO::rotation_tolerance_rad));
+    f.push_back(stage_field("joint", "translation_tolerance_mm", "", "", &PO::joint_options, &JO::translation_tolerance_mm));
+    f.push_back(stage_field("joint", "objective_tolerance", "", "", &PO::joint_options, &JO::objective_tolerance));
     // Statistical outlier filter.
     f.push_back(bool_flag(top_field("outliers", "enabled", "--no-outlier-filter", "Skip the statistical outlier filter",
                                     &PO::filter_outliers), false));
@@ -500,6 +534,10 @@ ojson pose_json_value(const recon::PassAlignment& a, std::size_t k, const PassFi
   j["translation_mm"] = ojson{a.first_from_pass.translation().x(), a.first_from_pass.translation().y(), a.first_from_pass.translation().z()};
   j["converged"] = a.converged;
   j["initial_pose"] = transform_json(a.initial_pose);
+  if (k > 0) {
+    j["reference_pass"] = a.reference + 1;
+    j["pairwise_first_from_pass"] = transform_json(a.pairwise_pose);
+  }
   if (a.landmarks) {
     ojson l;
     l["names"] = a.landmarks->names;
@@ -562,6 +600,33 @@ ojson stages_json_value(const recon::PipelineOptions& o, const recon::PipelineRe
     align.push_back(pose_json_value(r.alignment[k], k, scans[k]));
   }
   j["align"] = align;
+  if (r.joint) {
+    const recon::JointAlignResult& jr = *r.joint;
+    ojson pairs = ojson::array();
+    for (const recon::JointPair& p : jr.pairs) {
+      if (!p.linked && p.overlap_before == 0 && p.overlap_after == 0) continue;
+      pairs.push_back({{"moving_pass", p.moving + 1},
+                       {"fixed_pass", p.fixed + 1},
+                       {"linked", p.linked},
+                       {"overlap_before", p.overlap_before},
+                       {"overlap_after", p.overlap_after},
+                       {"rms_before_mm", p.rms_before_mm},
+                       {"rms_after_mm", p.rms_after_mm},
+                       {"inliers_before", p.inliers_before},
+                       {"inliers_after", p.inliers_after}});
+    }
+    j["joint"] = {{"converged", jr.converged},
+                  {"iterations", jr.iterations},
+                  {"linked_pairs", jr.n_linked_pairs},
+                  {"residuals", jr.n_residuals},
+                  {"objective_before", jr.objective_before},
+                  {"objective_after", jr.objective_after},
+                  {"rotation_change_deg", jr.rotation_change_deg},
+                  {"centroid_change_mm", jr.centroid_change_mm},
+                  {"pairs", pairs}};
+  } else {
+    j["joint"] = nullptr;
+  }
   j["merge"] = {{"points", r.merged.n_points()}, {"per_pass", r.merged_pass_sizes}};
   if (r.outliers) {
     j["filter"] = {{"input", r.outliers->n_input},

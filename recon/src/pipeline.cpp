@@ -9,6 +9,7 @@
 #include <string>
 #include <utility>
 
+#include "detail/icp_pairs.h"
 #include "osteon/core/error.h"
 
 namespace osteon::recon {
@@ -96,6 +97,15 @@ RemeshOptions remesh_options(const PipelineOptions& o, std::size_t level) {
 
 }  // namespace
 
+std::string_view to_string(AlignReference reference) {
+  switch (reference) {
+    case AlignReference::First: return "first";
+    case AlignReference::Previous: return "previous";
+    case AlignReference::Best: return "best";
+  }
+  return "unknown";
+}
+
 void check_options(const PipelineOptions& o, std::size_t n_passes) {
   if (n_passes == 0) throw InvalidInput("recon::run_pipeline: no scan passes given (at least 1)");
   if (o.clean) {
@@ -127,6 +137,11 @@ void check_options(const PipelineOptions& o, std::size_t n_passes) {
   }
   if (n_passes > 1) {
     check_options(o.icp_options);
+    if (n_passes >= 3 && o.joint_refinement) {
+      JointAlignOptions j = o.joint_options;
+      j.correspondence = o.icp_options;
+      check_options(j);
+    }
     if (o.landmarks.empty() && o.initial_poses.empty()) {
       CoarseAlignOptions c = o.coarse_options;
       c.seed = o.seed;
@@ -183,7 +198,8 @@ PipelineResult run_pipeline(const std::vector<PointCloud>& passes, const Pipelin
 
   const bool smooth = options.smooth_options.method != SmoothMethod::None ||
                       options.normal_options.method != NormalMethod::Keep;
-  const int total = static_cast<int>((options.clean ? n : 0) + (n - 1) + 1 + (options.filter_outliers ? 1 : 0) +
+  const int total = static_cast<int>((options.clean ? n : 0) + (n - 1) + (n >= 3 && options.joint_refinement ? 1 : 0) +
+                                     1 + (options.filter_outliers ? 1 : 0) +
                                      (smooth ? 1 : 0) +
                                      (options.reconstruct ? 1 + options.levels_of_detail.size() : 0));
   Steps steps(progress, total);
@@ -220,8 +236,8 @@ PipelineResult run_pipeline(const std::vector<PointCloud>& passes, const Pipelin
     for (std::size_t k = 0; k < n; ++k) clean[k] = &passes[k];
   }
 
-  // 2. Align every pass onto pass 1 (directly, not through the others: no error accumulates
-  // along a chain; there is no joint refinement of three or more passes yet).
+  // 2. Align every pass onto pass 1 (directly, or onto the previous pass and composed), then,
+  // for three or more passes, refine all poses together.
   result.alignment.resize(n);
   result.alignment[0].source = "reference";
   result.alignment[0].converged = true;
@@ -232,6 +248,11 @@ PipelineResult run_pipeline(const std::vector<PointCloud>& passes, const Pipelin
     const auto t = Clock::now();
     PassAlignment& a = result.alignment[k];
     const std::string who = pass_label(options, k);
+    // The pass this one is aligned onto: pass 1, the previous pass, or (best) the aligned pass
+    // it overlaps most (coarse: the largest inlier fraction; else the largest share of pairs
+    // under the initial pose).
+    std::size_t ref = options.align_reference == AlignReference::Previous ? k - 1 : 0;
+    const bool best = options.align_reference == AlignReference::Best && k > 1;
     if (!options.landmarks.empty()) {
       a.source = "landmarks";
       try {
@@ -254,41 +275,94 @@ PipelineResult run_pipeline(const std::vector<PointCloud>& passes, const Pipelin
       a.source = "coarse";
       CoarseAlignOptions co = options.coarse_options;
       co.seed = options.seed;
-      try {
-        a.coarse = align_coarse(*clean[k], *clean[0], co);
-      } catch (const InvalidInput& e) {
-        throw InvalidInput("recon::run_pipeline: " + who + ": " + without_prefix(e.what()));
+      std::string tried;
+      const std::size_t first = best ? 0 : ref, last = best ? k - 1 : ref;
+      for (std::size_t j = first; j <= last; ++j) {
+        CoarseAlignResult c;
+        try {
+          c = align_coarse(*clean[k], *clean[j], co);
+        } catch (const InvalidInput& e) {
+          throw InvalidInput("recon::run_pipeline: " + who + ": " + without_prefix(e.what()));
+        }
+        if (c.converged && (!a.coarse || !a.coarse->converged || c.inlier_fraction > a.coarse->inlier_fraction)) {
+          a.coarse = std::move(c);
+          ref = j;
+        } else if (!c.converged) {
+          tried += (tried.empty() ? "" : "; ") + pass_label(options, j) + ": " + why(c.diagnostics);
+          if (!a.coarse) a.coarse = std::move(c);
+        }
       }
       if (!a.coarse->converged) {
         a.seconds = seconds_since(t);
         result.timings.push_back({stage, a.seconds});
         result.failed_stage = "align";
-        result.failure = who + ": automatic coarse alignment onto " + pass_label(options, 0) +
-                         " found no reliable pose: " + why(a.coarse->diagnostics) +
-                         "; give landmarks or initial poses";
+        result.failure = who + ": automatic coarse alignment onto " +
+                         (best ? std::string("every earlier pass") : pass_label(options, ref)) +
+                         " found no reliable pose: " + tried + "; give landmarks or initial poses";
         result.total_seconds = seconds_since(start);
         return result;
       }
-      a.initial_pose = a.coarse->fixed_from_moving;
     }
+    if (best && a.source != "coarse") {
+      // The aligned pass with the largest share of k's samples paired under the initial pose.
+      const Points3 moving_N = detail::checked_unit_normals(*clean[k], "recon::run_pipeline", "moving", false);
+      double best_overlap = -1;
+      for (std::size_t j = 0; j < k; ++j) {
+        const Points3 fixed_N = detail::checked_unit_normals(*clean[j], "recon::run_pipeline", "fixed", true);
+        const detail::IcpMatcher matcher(*clean[k], moving_N, *clean[j], fixed_N, options.icp_options);
+        detail::IcpPairs pairs;
+        matcher.match(result.alignment[j].first_from_pass.inverse() * a.initial_pose, pairs);
+        const double overlap = static_cast<double>(pairs.n_pairs) / static_cast<double>(matcher.n_samples());
+        if (overlap > best_overlap) {
+          best_overlap = overlap;
+          ref = j;
+        }
+      }
+    }
+    a.reference = static_cast<int>(ref);
+    // x_pass1 = first_from_ref * x_ref (the identity for pass 1).
+    const Eigen::Isometry3d first_from_ref = result.alignment[ref].first_from_pass;
+    if (a.source == "coarse") a.initial_pose = first_from_ref * a.coarse->fixed_from_moving;
     try {
-      a.icp = refine_icp(*clean[k], *clean[0], a.initial_pose, options.icp_options);
+      a.icp = refine_icp(*clean[k], *clean[ref], first_from_ref.inverse() * a.initial_pose, options.icp_options);
     } catch (const InvalidInput& e) {
-      throw InvalidInput("recon::run_pipeline: " + who + " onto " + pass_label(options, 0) + ": " +
+      throw InvalidInput("recon::run_pipeline: " + who + " onto " + pass_label(options, ref) + ": " +
                          without_prefix(e.what()));
     }
     a.seconds = seconds_since(t);
     result.timings.push_back({stage, a.seconds});
     if (!a.icp->converged) {
       result.failed_stage = "align";
-      result.failure = who + ": ICP onto " + pass_label(options, 0) + " failed after " +
+      result.failure = who + ": ICP onto " + pass_label(options, ref) + " failed after " +
                        std::to_string(a.icp->iterations) + " iterations (initial pose from " + a.source +
                        "): " + why(a.icp->diagnostics);
       result.total_seconds = seconds_since(start);
       return result;
     }
     a.first_from_pass = a.icp->pose;
+    if (ref != 0) {
+      a.first_from_pass = first_from_ref * a.icp->pose;
+      a.first_from_pass.linear() = Eigen::Quaterniond(a.first_from_pass.linear()).normalized().toRotationMatrix();
+    }
+    a.pairwise_pose = a.first_from_pass;
     a.converged = true;
+    steps.finish();
+  }
+  if (n >= 3 && options.joint_refinement) {
+    steps.start("joint alignment");
+    const auto t = Clock::now();
+    JointAlignOptions jo = options.joint_options;
+    jo.correspondence = options.icp_options;
+    std::vector<Eigen::Isometry3d> poses(n);
+    for (std::size_t k = 0; k < n; ++k) poses[k] = result.alignment[k].first_from_pass;
+    result.joint = refine_joint(clean, poses, jo);
+    result.timings.push_back({"joint alignment", seconds_since(t)});
+    if (result.joint->converged) {
+      for (std::size_t k = 1; k < n; ++k) result.alignment[k].first_from_pass = result.joint->first_from_pass[k];
+    } else {
+      // The pairwise poses converged: keep them, and say why the joint refinement did not help.
+      add_diagnostics("joint alignment (the pairwise poses are kept)", result.joint->diagnostics);
+    }
     steps.finish();
   }
   stage_done("align");

@@ -10,11 +10,14 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "osteon/core/error.h"
 #include "osteon/core/io.h"
 #include "osteon/core/rng.h"
 #include "osteon/recon/align.h"
+#include "osteon/recon/pipeline.h"
+#include "osteon/sim/analytic_shapes.h"
 #include "osteon/sim/virtual_scanner.h"
 #include "test_paths.h"
 
@@ -290,6 +293,48 @@ TEST(Icp, BadInputGetsClearMessages) {
   o.trim_fraction = 0.95;
   expect_message([&] { refine_icp(good, good, I, o); }, "IcpOptions::trim_fraction");
   EXPECT_THROW(refine_icp(PointCloud{}, good, I), InvalidInput);
+}
+
+// The creep of tests/sample/run_test.cpp (docs/recon.md, ICP "Stop"): three cleaned passes of a
+// triaxial ellipsoid (20, 13, 10 mm) at 1.2 mm spacing, ICP from the true poses. With the robust
+// scale re-estimated freely every iteration, pass 2's scale flipped between 0.032550 and
+// 0.032582 mm and its pose with it by 1.6e-5 rad a step; capped by the previous scale, both settle.
+TEST(Icp, TheRobustScaleCannotCreep) {
+  const TriMesh bone = sim::make_ellipsoid(20, 13, 10, 5);
+  sim::ScanSimOptions o;
+  o.seed = 11;
+  o.spacing_mm = 1.2;
+  o.n_passes = 3;
+  const sim::ScanSimResult scan = sim::simulate_scan(bone, o);
+  std::vector<PointCloud> passes;
+  PipelineOptions po;
+  po.reconstruct = false;
+  po.filter_outliers = false;
+  po.joint_refinement = false;
+  po.clean_options.min_foot_points = 3;
+  for (int k = 0; k < 3; ++k) {
+    passes.push_back(scan.passes[static_cast<std::size_t>(k)].cloud);
+    po.initial_poses.push_back(scan.passes[0].pass_from_mesh * scan.passes[static_cast<std::size_t>(k)].mesh_from_pass);
+  }
+  po.initial_poses[0] = Eigen::Isometry3d::Identity();
+  const PipelineResult pr = run_pipeline(passes, po);
+  ASSERT_TRUE(pr.failed_stage.empty()) << pr.failure;
+  for (std::size_t k = 1; k < 3; ++k) {
+    ASSERT_TRUE(pr.alignment[k].icp.has_value());
+    const IcpResult& r = *pr.alignment[k].icp;
+    std::printf("[ icp      ] ellipsoid pass %zu from the truth: %d iterations, cycle period %d, last step %.3g rad, "
+                "scale %.6f mm, rotation error %.4f deg\n",
+                k + 1, r.iterations, r.cycle_period, r.history.back().rotation_step_rad, r.robust_scale_mm,
+                rotation_error_deg(r.pose, po.initial_poses[k]));
+    ASSERT_TRUE(r.converged);
+    EXPECT_LT(r.iterations, 20);
+    // The scale never grows, and the step that ends the run (or the cycle's amplitude) is far
+    // below the 1.6e-5 rad of the free scale.
+    for (std::size_t i = 1; i < r.history.size(); ++i)
+      EXPECT_LE(r.history[i].robust_scale_mm, r.history[i - 1].robust_scale_mm) << "iteration " << i;
+    for (std::size_t i = r.history.size() - std::min<std::size_t>(r.history.size(), 3); i < r.history.size(); ++i)
+      EXPECT_LT(r.history[i].rotation_step_rad, 5e-6) << "iteration " << i;
+  }
 }
 
 }  // namespace

@@ -3,7 +3,8 @@
 // Point-to-plane ICP (Chen & Medioni 1992; Besl & McKay 1992 for the iteration) from an
 // initial pose (e.g. align_landmarks): closest-point pairs against the fixed cloud's normals,
 // gated by a maximum distance, a tangential offset and a normal agreement, optionally
-// trimmed, weighted by a robust loss whose scale comes from the MAD of the residuals, and
+// trimmed, weighted by a robust loss whose scale comes from the MAD of the residuals (and never
+// grows from one iteration to the next, so that scale and pose cannot chase each other), and
 // solved by Gauss-Newton on the small-angle linearisation (6x6 normal equations, LDLT; Rusinkiewicz & Levoy 2001).
 // Serial and deterministic. docs/recon.md describes every option and every reported number.
 #pragma once
@@ -58,7 +59,8 @@ struct IcpOptions {
   /// efficiency value (Huber 1.345, Tukey 4.685); >= 0.
   double loss_k = 0.0;
   /// The robust scale is s = max(1.4826 * median |r|, min_robust_scale_mm) over the gated,
-  /// trimmed pairs [mm]; > 0. The floor keeps an exact fit (r -> 0) from collapsing the scale.
+  /// trimmed pairs [mm], capped by the previous iteration's s; > 0. The floor keeps an exact fit
+  /// (r -> 0) from collapsing the scale.
   double min_robust_scale_mm = 0.005;
   /// Use every k-th moving point (0, k, 2k, ...): deterministic subsampling; >= 1.
   std::int64_t moving_step = 1;
@@ -100,7 +102,7 @@ struct IcpResult {
   bool converged = false;
   /// 0: the last step fell below the tolerances. k in 2..4: the pose came back, within the
   /// tolerances, to where it was k steps before (the correspondences flip between k sets at a
-  /// gate, trim or robust-scale boundary); the last iterate is kept, and history's last step
+  /// gate or trim boundary); the last iterate is kept, and history's last step
   /// sizes are the cycle's amplitude.
   int cycle_period = 0;
   // Evaluated at the final pose (pairs recomputed there).

@@ -28,11 +28,17 @@
 #include "osteon/recon/coarse_align.h"
 #include "osteon/recon/filter.h"
 #include "osteon/recon/icp.h"
+#include "osteon/recon/joint_align.h"
 #include "osteon/recon/poisson.h"
 #include "osteon/recon/remesh.h"
 #include "osteon/recon/smooth.h"
 
 namespace osteon::recon {
+
+/// Which earlier pass a pass is aligned onto (PipelineOptions::align_reference).
+enum class AlignReference : std::uint8_t { First = 0, Previous = 1, Best = 2 };
+/// "first", "previous", "best".
+std::string_view to_string(AlignReference reference);
 
 /// Every parameter of run_pipeline(). Per-pass inputs (landmarks, initial poses) are indexed
 /// like the passes.
@@ -55,8 +61,23 @@ struct PipelineOptions {
   std::vector<Eigen::Isometry3d> initial_poses;
   /// Neither given: align_coarse(pass k, pass 1) finds the initial pose from the shapes alone.
   CoarseAlignOptions coarse_options;
-  /// ICP refinement of every initial pose (pass k onto pass 1; needs pass 1's normals).
+  /// ICP refinement of every initial pose (pass k onto its reference pass, see
+  /// align_reference; needs the reference pass's normals).
   IcpOptions icp_options;
+  /// The pass each pass k > 1 is aligned onto (coarse, then ICP; its pose is known by then):
+  /// First (default) pass 1 directly; Previous pass k - 1, for passes taken in order around
+  /// the object, where neighbours overlap much more than pass 1 and a far pass; Best the
+  /// earlier pass it overlaps most (coarse: the converged coarse alignment with the largest
+  /// inlier fraction, trying every earlier pass; landmarks or initial poses: the largest share of
+  /// its samples with an ICP pair under the initial pose). The pose is then composed, x_pass1 =
+  /// first_from_pass[ref] * T x_pass_k, and errors add up along such chains, which the joint
+  /// refinement takes out. Landmark and initial poses stay relative to pass 1.
+  AlignReference align_reference = AlignReference::First;
+  /// With three or more passes, refine_joint() refines all poses together after the pairwise
+  /// ICP (joint_options.correspondence is replaced by icp_options). A joint refinement that
+  /// fails keeps the pairwise poses with a warning diagnostic (recon.joint.*): they converged.
+  bool joint_refinement = true;
+  JointAlignOptions joint_options;
 
   bool filter_outliers = true;  ///< statistical outlier removal on the merged cloud
   /// k 8, alpha 6 rather than the filter's (PCL's) k 16, alpha 3: on cleaned tibia passes the
@@ -96,8 +117,13 @@ struct PassAlignment {
   /// "reference" (pass 1 itself), "landmarks", "initial" or "coarse".
   std::string source;
   Eigen::Isometry3d initial_pose = Eigen::Isometry3d::Identity();  ///< first_from_pass before ICP
-  /// x_pass1 = first_from_pass * x_pass; the ICP result (identity for pass 1). Meaningful only
-  /// when converged.
+  /// The pass ICP aligned this one onto (0-based, see PipelineOptions::align_reference; -1 for pass 1).
+  int reference = -1;
+  /// first_from_pass after the pairwise ICP, before the joint refinement (equal to
+  /// first_from_pass when there was none).
+  Eigen::Isometry3d pairwise_pose = Eigen::Isometry3d::Identity();
+  /// x_pass1 = first_from_pass * x_pass; the ICP result, or the joint refinement's when it ran
+  /// and converged (identity for pass 1). Meaningful only when converged.
   Eigen::Isometry3d first_from_pass = Eigen::Isometry3d::Identity();
   bool converged = false;  ///< pass 1: true; else coarse (if used) and ICP both converged
   std::optional<LandmarkAlignResult> landmarks;
@@ -108,13 +134,15 @@ struct PassAlignment {
 
 /// Wall-clock time of one stage [s] (not deterministic; everything else is).
 struct StageTiming {
-  std::string stage;  ///< "clean pass 1", "align pass 2", "merge", "filter", "poisson", "remesh 1", ...
+  std::string stage;  ///< "clean pass 1", "align pass 2", "joint alignment", "merge", "filter", "poisson", "remesh 1", ...
   double seconds = 0;
 };
 
 struct PipelineResult {
   std::vector<CleanResult> clean;          ///< one per pass (empty when options.clean is false)
   std::vector<PassAlignment> alignment;    ///< one per pass once the align stage ran
+  /// Set when the joint refinement ran (three or more passes, joint_refinement on).
+  std::optional<JointAlignResult> joint;
   /// The aligned passes concatenated in pass order, in the frame of pass 1 (positions moved,
   /// normals rotated; colours kept only when every pass has them, scalar fields dropped).
   PointCloud merged;
