@@ -5,6 +5,7 @@
 osteon_add_library(metrics
   SOURCES
     src/statistics.cpp
+    src/selection.cpp
     src/mass_properties.cpp
     src/curvature.cpp
     src/mesh_quality.cpp

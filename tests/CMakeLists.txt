@@ -103,6 +103,7 @@ osteon_add_test_executable(osteon_metrics_tests
     metrics/mesh_deviation_test.cpp
     metrics/surface_index_test.cpp
     metrics/distance_test.cpp
+    metrics/regions_test.cpp
   DEPS osteon::metrics osteon::sim TBB::tbb)
 
 # Agreement statistics (published worked examples), the agreement CSV, and `osteon morpho agree`.

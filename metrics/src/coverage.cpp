@@ -54,11 +54,34 @@ SurfaceToScanResult surface_to_scan(const TriMesh& surface, const PointIndex& sc
   out.sample_nearest_point = nearest.index;
   const Eigen::VectorXd& d = out.sample_distance_mm;
 
-  const auto [max_d, max_row] = max_with_row(d);
+  const bool masked = !selects_everything(options.faces);
+  SampleSubset subset;
+  if (masked) {
+    subset = sample_subset(S, options.faces, "metrics::surface_to_scan: SurfaceToScanOptions::faces");
+    out.included = subset.selected;
+    out.n_included = subset.n_selected;
+    out.area_mm2 = subset.area_mm2;
+  } else {
+    out.included.assign(static_cast<std::size_t>(S.size()), true);
+    out.n_included = S.size();
+  }
+  const Eigen::VectorXd counted_d = masked ? selected_values(subset, d) : d;
+  const Eigen::VectorXd counted_w = masked ? selected_values(subset, subset.weight_mm2) : S.weight_mm2;
+  const auto [max_d, max_row] = max_with_row(counted_d);
   out.max_mm = max_d;
   out.farthest_sample = static_cast<std::int32_t>(max_row);
+  if (masked && max_row >= 0) {
+    // Back from the subset's row to the sample's row.
+    Eigen::Index k = -1;
+    for (Eigen::Index s = 0; s < S.size(); ++s) {
+      if (out.included[static_cast<std::size_t>(s)] && ++k == max_row) {
+        out.farthest_sample = static_cast<std::int32_t>(s);
+        break;
+      }
+    }
+  }
   out.max_upper_bound_mm = out.max_mm + S.covering_radius_mm;
-  out.statistics = distance_statistics(d, nullptr, &S.weight_mm2, options.statistics);
+  out.statistics = distance_statistics(counted_d, nullptr, &counted_w, options.statistics);
 
   const auto n_radii = static_cast<Eigen::Index>(options.coverage_radii_mm.size());
   out.face_unsupported_fraction.resize(surface.n_faces(), n_radii);
@@ -69,8 +92,8 @@ SurfaceToScanResult surface_to_scan(const TriMesh& surface, const PointIndex& sc
     for (Eigen::Index s = 0; s < S.size(); ++s) {
       const bool far = d[s] > r;
       beyond[s] = far ? 1.0 : 0.0;
-      (far ? unsupported : covered).add(S.weight_mm2[s]);
     }
+    for (Eigen::Index s = 0; s < counted_d.size(); ++s) (counted_d[s] > r ? unsupported : covered).add(counted_w[s]);
     Coverage c;
     c.radius_mm = r;
     c.covered_area_mm2 = covered.value();
@@ -82,7 +105,12 @@ SurfaceToScanResult surface_to_scan(const TriMesh& surface, const PointIndex& sc
     out.coverage.push_back(c);
     out.face_unsupported_fraction.col(k) = face_mean(S, beyond);
   }
-  if (!(S.area_mm2 > 0)) {
+  if (masked && out.n_included == 0) {
+    out.max_mm = out.max_upper_bound_mm = std::numeric_limits<double>::quiet_NaN();
+    out.diagnostics.push_back({"coverage.empty_selection",
+                               "SurfaceToScanOptions::faces selects no face: no coverage or distance statistics"});
+  }
+  if (!(S.area_mm2 > 0) && !(masked && out.n_included == 0)) {
     out.diagnostics.push_back({"coverage.zero_area", "the surface has zero area (" + std::to_string(surface.n_faces()) +
                                                          " degenerate faces): coverage is undefined"});
   }

@@ -96,6 +96,9 @@ CurvatureResult vertex_curvature(const TriMesh& mesh, const CurvatureOptions& op
   const Points3& V = mesh.V;
   const Triangles& F = mesh.F;
   const Eigen::Index n_v = V.rows(), n_f = F.rows();
+  const bool masked = !selects_everything(options.faces);
+  const std::vector<bool> face_selected =
+      selection_mask(options.faces, n_f, "metrics::vertex_curvature: CurvatureOptions::faces");
 
   // Faces with a repeated index carry no geometry and no edge (as in mesh_topology).
   std::vector<char> face_used(static_cast<std::size_t>(n_f), 0);
@@ -193,6 +196,9 @@ CurvatureResult vertex_curvature(const TriMesh& mesh, const CurvatureOptions& op
   result.normal = Points3::Constant(n_v, 3, kNaN);
   result.mixed_area_mm2 = Eigen::VectorXd::Zero(n_v);
   std::vector<double> angle_defect(static_cast<std::size_t>(n_v), 0.0);
+  // The part of each mixed area inside the selected faces, and whether a selected face uses it.
+  std::vector<double> selected_area(static_cast<std::size_t>(n_v), 0.0);
+  std::vector<char> in_selection(static_cast<std::size_t>(n_v), 0);
 
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_v, 1024), [&](const tbb::blocked_range<Eigen::Index>& r) {
     std::vector<std::int32_t> fan_parent;
@@ -203,31 +209,37 @@ CurvatureResult vertex_curvature(const TriMesh& mesh, const CurvatureOptions& op
       const Eigen::Vector3d xi = V.row(i).transpose();
 
       // Mixed area (also at vertices whose curvature is undefined: the areas partition the surface).
-      detail::NeumaierSum mixed_area;
+      detail::NeumaierSum mixed_area, region_area;
       Eigen::Vector3d normal_sum = Eigen::Vector3d::Zero();
       for (std::size_t n = first; n < last; ++n) {
         const std::int32_t f = incident[n];
         const FaceGeometry& g = faces[static_cast<std::size_t>(f)];
         const int ci = F(f, 0) == i ? 0 : (F(f, 1) == i ? 1 : 2);
         const int cj = (ci + 1) % 3, ck = (ci + 2) % 3;
+        const bool selected = face_selected[static_cast<std::size_t>(f)];
+        if (selected) in_selection[static_cast<std::size_t>(i)] = 1;
+        double piece = 0;
         if (g.degenerate) {
-          mixed_area.add(g.area_mm2 / 3);  // zero to rounding; keeps Σ A_i = area exact in form
-          continue;
-        }
-        normal_sum += g.angle[ci] * g.unit_normal;
-        const double half_pi = 0.5 * kPi;
-        if (g.angle[ci] > half_pi) {
-          mixed_area.add(0.5 * g.area_mm2);
-        } else if (g.angle[cj] > half_pi || g.angle[ck] > half_pi) {
-          mixed_area.add(0.25 * g.area_mm2);
+          piece = g.area_mm2 / 3;  // zero to rounding; keeps Σ A_i = area exact in form
         } else {
-          const Eigen::Vector3d xj = V.row(F(f, cj)).transpose(), xk = V.row(F(f, ck)).transpose();
-          // Voronoi part: edge ij is opposite corner k, edge ik opposite corner j.
-          mixed_area.add(0.125 * ((xi - xj).squaredNorm() * g.cot[ck] + (xi - xk).squaredNorm() * g.cot[cj]));
+          normal_sum += g.angle[ci] * g.unit_normal;
+          const double half_pi = 0.5 * kPi;
+          if (g.angle[ci] > half_pi) {
+            piece = 0.5 * g.area_mm2;
+          } else if (g.angle[cj] > half_pi || g.angle[ck] > half_pi) {
+            piece = 0.25 * g.area_mm2;
+          } else {
+            const Eigen::Vector3d xj = V.row(F(f, cj)).transpose(), xk = V.row(F(f, ck)).transpose();
+            // Voronoi part: edge ij is opposite corner k, edge ik opposite corner j.
+            piece = 0.125 * ((xi - xj).squaredNorm() * g.cot[ck] + (xi - xk).squaredNorm() * g.cot[cj]);
+          }
         }
+        mixed_area.add(piece);
+        if (selected) region_area.add(piece);
       }
       const double area_i = mixed_area.value();
       result.mixed_area_mm2[i] = area_i;
+      selected_area[static_cast<std::size_t>(i)] = masked ? region_area.value() : area_i;
       if (normal_sum.norm() > 0) result.normal.row(i) = normal_sum.normalized().transpose();
       if (status[static_cast<std::size_t>(i)] != CurvatureStatus::Interior) continue;
 
@@ -345,16 +357,20 @@ CurvatureResult vertex_curvature(const TriMesh& mesh, const CurvatureOptions& op
       case CurvatureStatus::InconsistentOrientation: ++result.n_inconsistent; continue;
       case CurvatureStatus::Degenerate: ++result.n_degenerate; continue;
     }
-    const double a = result.mixed_area_mm2[i];
+    if (!in_selection[static_cast<std::size_t>(i)]) continue;
+    ++result.n_selected_defined;
+    const double a = selected_area[static_cast<std::size_t>(i)];
     H.push_back(result.mean_curvature_per_mm[i]);
     K.push_back(result.gaussian_curvature_per_mm2[i]);
     k1.push_back(result.k1_per_mm[i]);
     k2.push_back(result.k2_per_mm[i]);
     weights.push_back(a);
-    total_k.add(angle_defect[static_cast<std::size_t>(i)]);
+    // Under a mask: K_i times the vertex's share of the region (its whole angle defect without).
+    total_k.add(masked ? result.gaussian_curvature_per_mm2[i] * a : angle_defect[static_cast<std::size_t>(i)]);
     total_h.add(result.mean_curvature_per_mm[i] * a);
     defined_area.add(a);
   }
+  for (const char v : in_selection) result.n_selected_vertices += v ? 1 : 0;
   result.total_gaussian_curvature = total_k.value();
   result.total_mean_curvature_mm = total_h.value();
   result.defined_area_mm2 = defined_area.value();
@@ -365,6 +381,12 @@ CurvatureResult vertex_curvature(const TriMesh& mesh, const CurvatureOptions& op
   result.k1_per_mm_summary = weighted_summary(k1, weight_vector);
   result.k2_per_mm_summary = weighted_summary(k2, weight_vector);
 
+  if (masked && result.n_selected_defined == 0) {
+    result.diagnostics.push_back({"curvature.empty_selection",
+                                  "CurvatureOptions::faces leaves no vertex with a defined curvature (" +
+                                      std::to_string(result.n_selected_vertices) +
+                                      " vertices selected): the summaries are empty (count 0)"});
+  }
   const std::int64_t referenced = n_v - result.n_isolated;
   const std::int64_t undefined = referenced - result.n_defined;
   if (result.n_defined == 0 && referenced > 0) {

@@ -15,32 +15,6 @@ double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-// Selected-element mask of length n; throws naming the option and the offending index.
-std::vector<bool> selection_mask(const IndexSelection& selection, std::int64_t n, const char* what) {
-  auto check = [&](std::int64_t i, const char* list) {
-    if (i < 0 || i >= n) {
-      throw InvalidInput(std::string("metrics::point_to_surface: PointToSurfaceOptions::") + what + "." + list +
-                         " holds index " + std::to_string(i) + ", outside [0, " + std::to_string(n) + ")");
-    }
-  };
-  std::vector<bool> mask(static_cast<std::size_t>(n), !selection.restrict_to.has_value());
-  if (selection.restrict_to) {
-    for (const std::int64_t i : *selection.restrict_to) {
-      check(i, "restrict_to");
-      mask[static_cast<std::size_t>(i)] = true;
-    }
-  }
-  for (const std::int64_t i : selection.exclude) {
-    check(i, "exclude");
-    mask[static_cast<std::size_t>(i)] = false;
-  }
-  return mask;
-}
-
-bool selects_everything(const IndexSelection& selection) {
-  return !selection.restrict_to && selection.exclude.empty();
-}
-
 const char* status_code(SignStatus status) {
   switch (status) {
     case SignStatus::Defined:
@@ -90,8 +64,8 @@ PointToSurfaceResult point_to_surface(const Eigen::Ref<const Points3>& points, c
   PointToSurfaceResult result;
   const std::int64_t n_p = points.rows();
   // Selections are checked before the (long) queries, so that a typo fails at once.
-  const std::vector<bool> point_mask = selection_mask(options.points, n_p, "points");
-  const std::vector<bool> face_mask = selection_mask(options.faces, index.n_faces(), "faces");
+  const std::vector<bool> point_mask = selection_mask(options.points, n_p, "metrics::point_to_surface: PointToSurfaceOptions::points");
+  const std::vector<bool> face_mask = selection_mask(options.faces, index.n_faces(), "metrics::point_to_surface: PointToSurfaceOptions::faces");
 
   auto phase = Clock::now();
   result.mesh_closed = index.is_closed();  // prepares the edge analysis (shared with the signs)

@@ -179,8 +179,27 @@ double surface_area_mm2(const TriMesh& mesh) {
   return area_unchecked(mesh);
 }
 
+double surface_area_mm2(const TriMesh& mesh, const IndexSelection& faces) {
+  validate(mesh, "metrics::surface_area_mm2: mesh");
+  if (selects_everything(faces)) return area_unchecked(mesh);
+  const std::vector<bool> mask = selection_mask(faces, mesh.n_faces(), "metrics::surface_area_mm2: faces");
+  NeumaierSum sum;
+  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
+    if (!mask[static_cast<std::size_t>(f)]) continue;
+    const Eigen::Vector3d a = mesh.V.row(mesh.F(f, 0)), b = mesh.V.row(mesh.F(f, 1)), c = mesh.V.row(mesh.F(f, 2));
+    sum.add(0.5 * (b - a).cross(c - a).norm());
+  }
+  return sum.value();
+}
+
 MassProperties mass_properties(const TriMesh& mesh, const MassPropertiesOptions& options) {
   const std::string name = options.name.empty() ? std::string("mesh") : "mesh '" + options.name + "'";
+  if (!selects_everything(options.faces)) {
+    throw InvalidInput("metrics::mass_properties: " + name +
+                       ": MassPropertiesOptions::faces is a region mask, but volume, centroid and inertia are "
+                       "only defined for the closed surface as a whole (a face subset bounds no solid); use "
+                       "surface_area_mm2(mesh, faces) for the region's area");
+  }
   validate(mesh, "metrics::mass_properties: " + name);
 
   MassProperties result;

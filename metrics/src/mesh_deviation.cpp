@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "osteon/core/error.h"
@@ -37,15 +38,55 @@ SurfaceDeviation surface_deviation(const TriMesh& source, const SurfaceIndex& ta
     }
   }
   const Eigen::VectorXd& d = out.distance_mm;
-  for (Eigen::Index s = 0; s < d.size(); ++s) {
-    if (out.farthest_sample < 0 || d[s] > out.max_mm) {
-      out.max_mm = d[s];
-      out.farthest_sample = static_cast<std::int32_t>(s);
+  const bool masked = !selects_everything(options.a_faces) || !selects_everything(options.b_faces);
+  if (!masked) {
+    out.included.assign(static_cast<std::size_t>(S.size()), true);
+    out.n_included = S.size();
+    for (Eigen::Index s = 0; s < d.size(); ++s) {
+      if (out.farthest_sample < 0 || d[s] > out.max_mm) {
+        out.max_mm = d[s];
+        out.farthest_sample = static_cast<std::int32_t>(s);
+      }
+    }
+    out.max_upper_bound_mm = out.max_mm + S.covering_radius_mm;
+    out.statistics = distance_statistics(d, options.signed_distance ? &out.signed_distance_mm : nullptr,
+                                         &S.weight_mm2, options.statistics);
+  } else {
+    // The source region's samples with the weights its own faces give them (sample_subset),
+    // then only those whose closest target face is in the target region.
+    SampleSubset subset = sample_subset(S, options.a_faces, "metrics::surface_deviation: MeshDeviationOptions::a_faces");
+    const std::vector<bool> target_mask =
+        selection_mask(options.b_faces, target.n_faces(), "metrics::surface_deviation: MeshDeviationOptions::b_faces");
+    out.area_mm2 = subset.area_mm2;
+    out.included = subset.selected;
+    for (Eigen::Index s = 0; s < S.size(); ++s) {
+      if (out.included[static_cast<std::size_t>(s)] && !target_mask[static_cast<std::size_t>(out.closest_face[s])]) {
+        out.included[static_cast<std::size_t>(s)] = false;
+      }
+      if (out.included[static_cast<std::size_t>(s)]) ++out.n_included;
+    }
+    Eigen::VectorXd dv(out.n_included), sv(options.signed_distance ? out.n_included : 0), wv(out.n_included);
+    Eigen::Index j = 0;
+    for (Eigen::Index s = 0; s < S.size(); ++s) {
+      if (!out.included[static_cast<std::size_t>(s)]) continue;
+      dv[j] = d[s];
+      wv[j] = subset.weight_mm2[s];
+      if (options.signed_distance) sv[j] = out.signed_distance_mm[s];
+      ++j;
+      if (out.farthest_sample < 0 || d[s] > out.max_mm) {
+        out.max_mm = d[s];
+        out.farthest_sample = static_cast<std::int32_t>(s);
+      }
+    }
+    out.max_upper_bound_mm = out.max_mm + S.covering_radius_mm;
+    out.statistics = distance_statistics(dv, options.signed_distance ? &sv : nullptr, &wv, options.statistics);
+    if (out.n_included == 0) {
+      out.max_mm = out.max_upper_bound_mm = std::numeric_limits<double>::quiet_NaN();
+      out.diagnostics.push_back({"deviation.empty_selection",
+                                 "the region masks leave no sample (" + std::to_string(subset.n_faces) +
+                                     " source faces selected): no deviation statistics"});
     }
   }
-  out.max_upper_bound_mm = out.max_mm + S.covering_radius_mm;
-  out.statistics = distance_statistics(d, options.signed_distance ? &out.signed_distance_mm : nullptr, &S.weight_mm2,
-                                       options.statistics);
   out.vertex_distance_mm = vertex_values(S, d);
   out.face_max_distance_mm = face_max(S, d);
   out.face_mean_distance_mm = face_mean(S, d);
@@ -62,10 +103,18 @@ MeshDeviationResult mesh_deviation(const TriMesh& a, const TriMesh& b, const Mes
   }
   {
     const SurfaceIndex a_index(a);
-    out.b_to_a = surface_deviation(b, a_index, options);
+    MeshDeviationOptions reverse = options;  // b is the source now
+    std::swap(reverse.a_faces, reverse.b_faces);
+    out.b_to_a = surface_deviation(b, a_index, reverse);
   }
-  out.hausdorff_mm = std::max(out.a_to_b.max_mm, out.b_to_a.max_mm);
-  out.hausdorff_upper_bound_mm = std::max(out.a_to_b.max_upper_bound_mm, out.b_to_a.max_upper_bound_mm);
+  // fmax: a side left empty by the region masks (NaN) does not hide the other one.
+  out.hausdorff_mm = std::fmax(out.a_to_b.max_mm, out.b_to_a.max_mm);
+  out.hausdorff_upper_bound_mm = std::fmax(out.a_to_b.max_upper_bound_mm, out.b_to_a.max_upper_bound_mm);
+  for (const auto* side : {&out.a_to_b, &out.b_to_a}) {
+    for (const Diagnostic& diagnostic : side->diagnostics) {
+      out.diagnostics.push_back({diagnostic.code, (side == &out.a_to_b ? "a to b: " : "b to a: ") + diagnostic.message});
+    }
+  }
   const ValueSummary& ab = out.a_to_b.statistics.summary;
   const ValueSummary& ba = out.b_to_a.statistics.summary;
   const double W = ab.total_weight + ba.total_weight;

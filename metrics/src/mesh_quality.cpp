@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 namespace osteon::metrics {
@@ -47,6 +48,8 @@ MeshQuality mesh_quality(const TriMesh& mesh, const MeshQualityOptions& options)
   check_options(options);
   const Points3& V = mesh.V;
   const Triangles& F = mesh.F;
+  const bool masked = !selects_everything(options.faces);
+  const std::vector<bool> selected = selection_mask(options.faces, F.rows(), "metrics::mesh_quality: MeshQualityOptions::faces");
 
   MeshQuality q;
   q.sliver_min_angle_deg = options.sliver_min_angle_deg;
@@ -61,6 +64,8 @@ MeshQuality mesh_quality(const TriMesh& mesh, const MeshQualityOptions& options)
   std::vector<double> angles, min_angles, max_angles, radius_ratios, edge_altitude_ratios;
   angles.reserve(static_cast<std::size_t>(3 * F.rows()));
   for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    if (!selected[static_cast<std::size_t>(f)]) continue;
+    ++q.n_faces_selected;
     if (F(f, 0) == F(f, 1) || F(f, 1) == F(f, 2) || F(f, 0) == F(f, 2)) continue;
     const Eigen::Vector3d p[3] = {V.row(F(f, 0)).transpose(), V.row(F(f, 1)).transpose(), V.row(F(f, 2)).transpose()};
     double length[3];  // length[k]: the edge opposite corner k
@@ -109,6 +114,7 @@ MeshQuality mesh_quality(const TriMesh& mesh, const MeshQualityOptions& options)
   std::vector<std::pair<std::int32_t, std::int32_t>> edges;
   edges.reserve(static_cast<std::size_t>(3 * F.rows()));
   for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    if (!selected[static_cast<std::size_t>(f)]) continue;
     if (F(f, 0) == F(f, 1) || F(f, 1) == F(f, 2) || F(f, 0) == F(f, 2)) continue;  // as mesh_topology
     for (int k = 0; k < 3; ++k) {
       const std::int32_t a = F(f, k), b = F(f, (k + 1) % 3);
@@ -125,7 +131,26 @@ MeshQuality mesh_quality(const TriMesh& mesh, const MeshQualityOptions& options)
   if (options.check_self_intersections) {
     SelfIntersectionOptions si = options.self_intersection;
     if (si.name.empty()) si.name = options.name;
-    q.self_intersections = self_intersections(mesh, si);
+    if (masked) {
+      // List every pair, keep those touching the region, then cut the list as asked.
+      const std::int64_t listed = si.max_listed_pairs;
+      si.max_listed_pairs = std::numeric_limits<std::int64_t>::max();
+      SelfIntersections all = self_intersections(mesh, si);
+      SelfIntersections& kept = q.self_intersections;
+      kept.n_degenerate_faces_skipped = all.n_degenerate_faces_skipped;
+      std::vector<std::int32_t> involved;
+      for (const auto& pair : all.pairs) {
+        if (!selected[static_cast<std::size_t>(pair[0])] && !selected[static_cast<std::size_t>(pair[1])]) continue;
+        ++kept.n_intersecting_pairs;
+        involved.push_back(pair[0]);
+        involved.push_back(pair[1]);
+        if (static_cast<std::int64_t>(kept.pairs.size()) < listed) kept.pairs.push_back(pair);
+      }
+      std::sort(involved.begin(), involved.end());
+      kept.n_faces_involved = std::unique(involved.begin(), involved.end()) - involved.begin();
+    } else {
+      q.self_intersections = self_intersections(mesh, si);
+    }
     q.self_intersections_checked = true;
     if (q.self_intersections.n_intersecting_pairs > 0) {
       q.diagnostics.push_back({"quality.self_intersections",
@@ -133,6 +158,10 @@ MeshQuality mesh_quality(const TriMesh& mesh, const MeshQualityOptions& options)
                                    " pairs of faces intersect (" + std::to_string(q.self_intersections.n_faces_involved) +
                                    " faces involved)"});
     }
+  }
+  if (masked && q.n_faces_selected == 0) {
+    q.diagnostics.push_back({"quality.empty_selection",
+                             "MeshQualityOptions::faces selects no face: no quality statistics (count 0)"});
   }
   if (q.n_slivers > 0) {
     q.diagnostics.push_back({"quality.slivers", std::to_string(q.n_slivers) + " of " + std::to_string(q.n_faces_measured) +

@@ -317,4 +317,43 @@ Eigen::VectorXd face_mean(const SurfaceSamples& samples, const Eigen::Ref<const 
   return out;
 }
 
+SampleSubset sample_subset(const SurfaceSamples& samples, const IndexSelection& faces, std::string_view option) {
+  const auto n_f = static_cast<std::int64_t>(samples.face_node_offset.empty() ? 0 : samples.face_node_offset.size() - 1);
+  const std::vector<bool> mask = selection_mask(faces, n_f, option);
+  SampleSubset out;
+  out.selected.assign(static_cast<std::size_t>(samples.size()), false);
+  out.weight_mm2 = Eigen::VectorXd::Zero(samples.size());
+  detail::NeumaierSum area;
+  // Face order, as sample_surface sums the full weights: the same sums for any caller.
+  for (std::int64_t f = 0; f < n_f; ++f) {
+    if (!mask[static_cast<std::size_t>(f)]) continue;
+    ++out.n_faces;
+    for (std::int64_t e = samples.face_node_offset[static_cast<std::size_t>(f)];
+         e < samples.face_node_offset[static_cast<std::size_t>(f) + 1]; ++e) {
+      const std::int32_t s = samples.face_node_sample[static_cast<std::size_t>(e)];
+      if (s < 0) continue;
+      const double w = samples.face_node_weight_mm2[static_cast<std::size_t>(e)];
+      out.selected[static_cast<std::size_t>(s)] = true;
+      out.weight_mm2[s] += w;
+      area.add(w);
+    }
+  }
+  for (const bool b : out.selected) out.n_selected += b ? 1 : 0;
+  out.area_mm2 = area.value();
+  return out;
+}
+
+Eigen::VectorXd selected_values(const SampleSubset& subset, const Eigen::Ref<const Eigen::VectorXd>& values) {
+  if (static_cast<std::size_t>(values.size()) != subset.selected.size()) {
+    throw InvalidInput("metrics::selected_values: " + std::to_string(values.size()) + " values for " +
+                       std::to_string(subset.selected.size()) + " samples");
+  }
+  Eigen::VectorXd out(subset.n_selected);
+  Eigen::Index j = 0;
+  for (Eigen::Index s = 0; s < values.size(); ++s) {
+    if (subset.selected[static_cast<std::size_t>(s)]) out[j++] = values[s];
+  }
+  return out;
+}
+
 }  // namespace osteon::metrics

@@ -16,6 +16,7 @@
 #include "osteon/core/diagnostic.h"
 #include "osteon/core/mesh.h"
 #include "osteon/metrics/point_index.h"
+#include "osteon/metrics/selection.h"
 #include "osteon/metrics/statistics.h"
 #include "osteon/metrics/surface_sampling.h"
 
@@ -34,6 +35,11 @@ struct SurfaceToScanOptions {
   /// Tolerances, cut-off and histogram of the area-weighted distance statistics (statistics.h).
   /// The cut-off applies to those statistics only, never to coverage.
   DistanceStatisticsOptions statistics;
+  /// Region mask (selection.h): coverage, statistics and max_mm over the selected faces only,
+  /// each sample weighted by the area those faces give it (sample_subset), so the numbers are
+  /// those of the region as if its faces were sampled alone; area_mm2 is the region's area.
+  /// The per-vertex and per-face outputs still cover the whole surface.
+  IndexSelection faces;
 };
 
 /// Coverage at one radius. With d(x) the distance from surface point x to the nearest scan point,
@@ -57,7 +63,10 @@ struct SurfaceToScanResult {
   double max_mm = 0;
   double max_upper_bound_mm = 0;
   std::int32_t farthest_sample = -1;  ///< row of samples.P where max_mm is reached (lowest row)
-  double area_mm2 = 0;
+  double area_mm2 = 0;                  ///< of the surface, or of the selected faces [mm^2]
+  /// #S: the sample lies on a selected face (all true without a region mask).
+  std::vector<bool> included;
+  std::int64_t n_included = 0;
   SurfaceSamples samples;
   Eigen::VectorXd sample_distance_mm;   ///< #S d_s [mm]
   Eigen::VectorXi sample_nearest_point; ///< #S row of the nearest scan point (lowest on ties)
@@ -66,7 +75,9 @@ struct SurfaceToScanResult {
   /// #F × #radii: fraction of each face's area unsupported at each radius (face_mean of the
   /// indicator d_s > r), for labelling surface that no scan point supports.
   Eigen::MatrixXd face_unsupported_fraction;
-  Diagnostics diagnostics;              ///< e.g. "coverage.zero_area"
+  /// e.g. "coverage.zero_area"; "coverage.empty_selection" when the mask selects no face:
+  /// statistics count 0, max_mm and covered_fraction NaN.
+  Diagnostics diagnostics;
 };
 
 /// Surface-to-scan distance and coverage of `surface` (#V×3 mm, #F×3) by the points of `scan`.

@@ -32,6 +32,7 @@
 
 #include "osteon/core/diagnostic.h"
 #include "osteon/core/mesh.h"
+#include "osteon/metrics/selection.h"
 #include "osteon/metrics/statistics.h"
 
 #include <Eigen/Core>
@@ -59,6 +60,12 @@ std::string_view to_string(CurvatureStatus status);  ///< "interior", "boundary"
 struct CurvatureOptions {
   /// Names the mesh in exception messages, e.g. "mesh 'tibia.ply'"; empty: "mesh".
   std::string name;
+  /// Region mask (selection.h): the summaries, integrals and defined_area_mm2 cover the vertices
+  /// of the selected faces only, each weighted by the part of its mixed area that lies in the
+  /// selected faces (Meyer's per-triangle Voronoi/obtuse pieces), so the weights partition the
+  /// region: Σ = its area. Per-vertex values are always those of the whole mesh (a vertex's
+  /// curvature needs its whole star), and so are the status counts.
+  IndexSelection faces;
 };
 
 struct CurvatureResult {
@@ -90,7 +97,11 @@ struct CurvatureResult {
   /// Σ H_i A_i over defined vertices [mm]: 4πr for a sphere, 2π²R for a torus.
   double total_mean_curvature_mm = 0;
   double defined_area_mm2 = 0;  ///< Σ A_i over defined vertices [mm²]
-  /// curvature.undefined_vertices (how many and why), curvature.none_defined.
+  /// Under a region mask: vertices of the selected faces, and of those the defined ones whose
+  /// values the summaries hold (both = the mesh's counts without a mask).
+  std::int64_t n_selected_vertices = 0, n_selected_defined = 0;
+  /// curvature.undefined_vertices (how many and why), curvature.none_defined,
+  /// curvature.empty_selection (the region mask leaves no defined vertex: summaries count 0).
   Diagnostics diagnostics;
 };
 
@@ -100,7 +111,7 @@ struct CurvatureResult {
 /// Accuracy: O(h²)-consistent for H on meshes whose vertices lie on a smooth surface with
 /// regular (valence-6-like) stars; K is consistent on such meshes too but not on arbitrary
 /// irregular ones (Xu 2004): pointwise values on real scans are estimates, integrals are exact.
-/// Throws InvalidInput on non-finite coordinates or out-of-range indices.
+/// Throws InvalidInput on non-finite coordinates or out-of-range indices (also of the mask).
 CurvatureResult vertex_curvature(const TriMesh& mesh, const CurvatureOptions& options = {});
 
 }  // namespace osteon::metrics

@@ -7,6 +7,7 @@
 
 #include "osteon/core/diagnostic.h"
 #include "osteon/core/mesh.h"
+#include "osteon/metrics/selection.h"
 #include "osteon/metrics/statistics.h"
 #include "osteon/metrics/surface_index.h"
 
@@ -17,14 +18,6 @@
 #include <vector>
 
 namespace osteon::metrics {
-
-/// A subset of elements (points or faces) given by indices. An element is selected when
-/// `restrict_to` is unset or lists it, and `exclude` does not list it. Indices may repeat and
-/// come in any order; an index outside [0, n) is InvalidInput.
-struct IndexSelection {
-  std::optional<std::vector<std::int64_t>> restrict_to;  ///< unset: every element
-  std::vector<std::int64_t> exclude;                     ///< e.g. a damaged region
-};
 
 enum class SignMode {
   Auto,    ///< signed distances when the mesh is closed (SurfaceIndex::is_closed), else none

@@ -14,6 +14,7 @@
 #include "osteon/core/diagnostic.h"
 #include "osteon/core/mesh.h"
 #include "osteon/core/topology.h"
+#include "osteon/metrics/selection.h"
 
 #include <Eigen/Core>
 
@@ -28,6 +29,12 @@ namespace osteon::metrics {
 /// order. Defined for any mesh (open, non-manifold, with degenerate faces, which add 0).
 /// Throws InvalidInput on non-finite coordinates or out-of-range indices.
 double surface_area_mm2(const TriMesh& mesh);
+
+/// Area of the faces `faces` selects (a region mask, selection.h) [mm²]: Σ of their triangle
+/// areas, each selected face once (however often it is listed), Neumaier-compensated in face
+/// order. An empty selection gives 0. Throws InvalidInput as surface_area_mm2, or for an index
+/// out of range ("metrics::surface_area_mm2: faces.restrict_to holds index ...").
+double surface_area_mm2(const TriMesh& mesh, const IndexSelection& faces);
 
 /// Volume properties of a closed, outward-oriented surface (unit density, so "mass" is volume).
 struct VolumeProperties {
@@ -68,6 +75,11 @@ enum class VolumeStatus {
 struct MassPropertiesOptions {
   /// Names the mesh in exception messages, e.g. "mesh 'tibia.ply'"; empty: "mesh".
   std::string name;
+  /// Must select every face. Volume, centroid and inertia belong to the solid a closed surface
+  /// bounds; a face subset (a region) bounds none, so mass_properties refuses a region mask
+  /// (InvalidInput) rather than report the volume of an open patch. A region's area is
+  /// surface_area_mm2(mesh, faces).
+  IndexSelection faces;
 };
 
 struct MassProperties {
@@ -101,7 +113,8 @@ struct MassProperties {
 /// result carries the area, an empty `volume`, the status and a reason naming the defect
 /// counts (boundary loops and edges, non-manifold edges, inconsistent edges).
 /// Shapes: mesh.V #V×3 [mm], mesh.F #F×3. Complexity O(F log F) (the topology check).
-/// Throws InvalidInput on non-finite coordinates or out-of-range indices.
+/// Throws InvalidInput on non-finite coordinates or out-of-range indices, or a region mask in
+/// options.faces.
 MassProperties mass_properties(const TriMesh& mesh, const MassPropertiesOptions& options = {});
 
 std::string_view to_string(VolumeStatus status);  ///< "defined", "empty", "open", ...

@@ -13,6 +13,7 @@
 
 #include "osteon/core/diagnostic.h"
 #include "osteon/core/mesh.h"
+#include "osteon/metrics/selection.h"
 #include "osteon/metrics/statistics.h"
 #include "osteon/metrics/surface_index.h"
 #include "osteon/metrics/surface_sampling.h"
@@ -32,6 +33,16 @@ struct MeshDeviationOptions {
   /// Tolerances, cut-off and histogram of the area-weighted statistics (statistics.h). A cut-off
   /// applies to the statistics only; max_mm and the Hausdorff distance always use every sample.
   DistanceStatisticsOptions statistics;
+  /// Region masks (selection.h), one per mesh. Direction a -> b counts the samples of a that lie
+  /// on selected faces of a (with the weight those faces give them: the deviation of that
+  /// region of a, as if its faces were sampled alone) and whose closest face of b is selected;
+  /// direction b -> a the other way round. So a region of the reference `a` with b_faces unset
+  /// gives, a -> b, the deviation of that region and, b -> a, the deviation of the part of b
+  /// that lies nearest to it. The surfaces are not cut: distances are always to the whole
+  /// other mesh. In surface_deviation(source, target), a_faces selects faces of the source and
+  /// b_faces faces of the target.
+  IndexSelection a_faces;
+  IndexSelection b_faces;
 };
 
 /// From the samples of one mesh ("source") to another mesh ("target").
@@ -39,13 +50,21 @@ struct MeshDeviationOptions {
 struct SurfaceDeviation {
   /// Area-weighted statistics of d_s (weights w_s), with the signed bias when signs were asked.
   DistanceStatistics statistics;
-  /// max_s d_s over every sample [mm]: the sampled one-sided Hausdorff distance. The true one,
+  /// max_s d_s over every (included) sample [mm]: the sampled one-sided Hausdorff distance. The true one,
   /// max over the whole source surface, lies in [max_mm, max_upper_bound_mm], the upper bound
   /// being max_mm + samples.covering_radius_mm (d is 1-Lipschitz).
   double max_mm = 0;
   double max_upper_bound_mm = 0;
   std::int32_t farthest_sample = -1;  ///< row of samples.P where max_mm is reached (lowest row)
-  double area_mm2 = 0;                ///< area of the source surface
+  /// Area of the source surface, or of its selected faces under a region mask [mm^2].
+  double area_mm2 = 0;
+  /// #S: the sample is counted in statistics, max_mm and farthest_sample (on a selected source
+  /// face, closest to a selected target face); all true without a region mask.
+  std::vector<bool> included;
+  std::int64_t n_included = 0;
+  /// "deviation.empty_selection" when the region masks leave no sample: then statistics has
+  /// count 0, max_mm and max_upper_bound_mm are NaN and farthest_sample is -1.
+  Diagnostics diagnostics;
   SurfaceSamples samples;             ///< of the source mesh
   Eigen::VectorXd distance_mm;        ///< #S d_s [mm]
   /// #S signed distances [mm] (positive outside the target, NaN where undefined); empty unless
@@ -77,7 +96,8 @@ struct MeshDeviationResult {
 };
 
 /// One direction: samples of `source` against an index of the target.
-/// Throws InvalidInput for an invalid or face-less source or bad options.
+/// Throws InvalidInput for an invalid or face-less source or bad options (a region-mask index
+/// out of range names MeshDeviationOptions::a_faces or ::b_faces).
 SurfaceDeviation surface_deviation(const TriMesh& source, const SurfaceIndex& target,
                                    const MeshDeviationOptions& options = {});
 

@@ -17,6 +17,7 @@
 #include "osteon/core/diagnostic.h"
 #include "osteon/core/mesh.h"
 #include "osteon/core/topology.h"
+#include "osteon/metrics/selection.h"
 #include "osteon/metrics/statistics.h"
 
 #include <array>
@@ -66,6 +67,11 @@ struct MeshQualityOptions {
   SelfIntersectionOptions self_intersection;
   /// Names the mesh in exception messages; empty: "mesh".
   std::string name;
+  /// Region mask (selection.h): every per-face statistic, the edge lengths (edges of selected
+  /// faces) and the self-intersections (pairs with at least one selected face) cover the
+  /// selected faces only; `topology` stays that of the whole mesh (holes and non-manifold edges
+  /// are properties of the surface, not of a patch of it).
+  IndexSelection faces;
 };
 
 struct AngleHistogram {
@@ -81,6 +87,7 @@ struct MeshQuality {
   ValueSummary max_angle_deg;   ///< per face, the largest [deg]
   ValueSummary radius_ratio;    ///< per face of non-zero area, R/(2r) (dimensionless, >= 1)
   ValueSummary edge_altitude_ratio;  ///< per face of non-zero area, longest edge / shortest altitude
+  std::int64_t n_faces_selected = 0;   ///< faces the region mask selects (all without one)
   std::int64_t n_faces_measured = 0;   ///< faces without a repeated index or zero-length edge
   std::int64_t n_zero_area_faces = 0;  ///< of those, collinear corners (area 0 in double)
   std::int64_t n_slivers = 0;          ///< needles, caps or zero-area faces (each face once)
@@ -91,7 +98,8 @@ struct MeshQuality {
   MeshTopology topology;        ///< mesh_topology(mesh)
   bool self_intersections_checked = false;
   SelfIntersections self_intersections;
-  /// quality.slivers, quality.self_intersections, quality.zero_area_faces.
+  /// quality.slivers, quality.self_intersections, quality.zero_area_faces,
+  /// quality.empty_selection (the region mask selects no face: every summary has count 0).
   Diagnostics diagnostics;
 };
 

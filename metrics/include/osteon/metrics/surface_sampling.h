@@ -29,9 +29,11 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <string_view>
 #include <vector>
 
 #include "osteon/core/mesh.h"
+#include "osteon/metrics/selection.h"
 
 namespace osteon::metrics {
 
@@ -97,6 +99,26 @@ struct SurfaceSamples {
 /// options.max_samples.
 /// Complexity: O(F log F + S), parallel over faces; the output does not depend on the thread count.
 SurfaceSamples sample_surface(const TriMesh& mesh, const SurfaceSamplingOptions& options = {});
+
+/// The samples of a face subset (a region mask, selection.h): what sampling the submesh of the
+/// selected faces alone would give, without sampling again. A sample on the boundary between a
+/// selected and an unselected face keeps only the weight the selected faces give it, so
+/// weight_mm2 sums to the area of the selected faces and the weighted statistics of any
+/// per-sample value equal those over the submesh's own samples (same lattice, same nodes).
+struct SampleSubset {
+  std::vector<bool> selected;  ///< #S: the sample is a lattice node of a selected face
+  Eigen::VectorXd weight_mm2;  ///< #S: Σ of face_node_weight_mm2 over the selected faces (0 elsewhere)
+  std::int64_t n_selected = 0; ///< samples selected (zero-weight ones of zero-area faces included)
+  std::int64_t n_faces = 0;    ///< faces selected
+  double area_mm2 = 0;         ///< area of the selected faces (Σ weight_mm2, Neumaier) [mm^2]
+};
+
+/// Restricts `samples` (of a mesh with #F faces) to the faces `faces` selects; `option` names the
+/// selection in errors (see selection_mask). Throws InvalidInput for an index outside [0, #F).
+SampleSubset sample_subset(const SurfaceSamples& samples, const IndexSelection& faces, std::string_view option);
+
+/// Gathers the selected rows of a per-sample vector (in sample order).
+Eigen::VectorXd selected_values(const SampleSubset& subset, const Eigen::Ref<const Eigen::VectorXd>& values);
 
 /// Per-vertex values from per-sample values: out[v] = values[vertex_sample[v]], NaN for vertices
 /// without a sample. Throws InvalidInput unless values has one entry per sample.
