@@ -22,6 +22,7 @@ add_executable(osteon
   cmd_morpho.cpp
   cmd_morpho_agree.cpp
   cmd_morpho_gpa.cpp
+  cmd_morpho_labels.cpp
   cmd_morpho_landmarks.cpp
   cmd_morpho_measure.cpp
   cmd_morpho_pose.cpp

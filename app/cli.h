@@ -43,6 +43,8 @@ CLI::App& morpho_group(CLI::App& app);
 void add_morpho_agree(CLI::App& app);
 /// `osteon morpho landmarks convert|show`: landmark files (cmd_morpho_landmarks.cpp).
 void add_morpho_landmarks(CLI::App& app);
+/// `osteon morpho labels make|transfer|check`: the canonical labels file (cmd_morpho_labels.cpp).
+void add_morpho_labels(CLI::App& app);
 /// `osteon morpho pose`: canonical frame of a bone (cmd_morpho_pose.cpp).
 void add_morpho_pose(CLI::App& app);
 /// `osteon morpho measure`: osteometric measurements of a long bone (cmd_morpho_measure.cpp).

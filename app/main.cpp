@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
   osteon::cli::add_run(app);
   osteon::cli::add_morpho_agree(app);
   osteon::cli::add_morpho_landmarks(app);
+  osteon::cli::add_morpho_labels(app);
   osteon::cli::add_morpho_pose(app);
   osteon::cli::add_morpho_measure(app);
   osteon::cli::add_morpho_gpa(app);

@@ -14,6 +14,9 @@ osteon_add_library(morpho
     src/reference_population.cpp
     src/procrustes.cpp
     src/skeleton.cpp
+    src/labels.cpp
+    src/labels_transfer.cpp
   PUBLIC_DEPS osteon::core
-  # metrics: mass properties decide whether a mesh bounds a volume (pose); Ceres: sphere fit.
+  # metrics: mass properties decide whether a mesh bounds a volume (pose), SurfaceIndex projects
+  # labels (exact closest points); Ceres: sphere fit.
   PRIVATE_DEPS nlohmann_json::nlohmann_json osteon::metrics Ceres::ceres)

@@ -167,6 +167,15 @@ osteon_add_test_executable(osteon_morpho_tests
   DEPS osteon::morpho osteon::core nlohmann_json::nlohmann_json)
 add_dependencies(osteon_morpho_tests osteon)
 
+# Morphometrics: labels that outlive a mesh (the canonical file, transfer onto meshes against
+# closed forms, the round trip on the VHF tibia) and `osteon morpho labels`.
+osteon_add_test_executable(osteon_morpho_labels_tests
+  SOURCES
+    morpho/labels_test.cpp
+    morpho/labels_cli_test.cpp
+  DEPS osteon::morpho osteon::metrics osteon::sim osteon::core nlohmann_json::nlohmann_json)
+add_dependencies(osteon_morpho_labels_tests osteon)
+
 # Morphometrics: Procrustes analysis and shape PCA (independent closed forms), the skeleton scene
 # (VHF left leg), and `osteon morpho gpa` / `osteon morpho skeleton`.
 osteon_add_test_executable(osteon_morpho_shape_tests

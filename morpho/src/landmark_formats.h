@@ -30,6 +30,15 @@ LandmarkFile parse_tps(std::string_view text, const std::string& name, const Lan
 std::string format_tps(const std::vector<LandmarkList>& specimens, const std::string& name,
                        const LandmarkWriteOptions& options);
 
+/// One 3D Slicer curve markup (ClosedCurve or Curve), control points in osteon's frame (LPS).
+struct SlicerCurveData {
+  std::string name;
+  bool closed = false;
+  std::vector<Eigen::Vector3d> points;
+};
+/// Every ClosedCurve / Curve markup of a .mrk.json text (labels.h: read_slicer_curves).
+std::vector<SlicerCurveData> parse_mrk_curves(std::string_view text, const std::string& name);
+
 /// The convention a writer uses for `list`: the option, else the list's source, else LPS.
 CoordinateSystem output_system(const LandmarkList& list, const LandmarkWriteOptions& options);
 

@@ -414,4 +414,78 @@ std::string format_fcsv(const LandmarkList& list, const std::string& name, const
   return out;
 }
 
+
+// Curve markups (type "ClosedCurve" / "Curve"): control points only, every one placed (a curve
+// with a hole has no defined shape). The same coordinate-system and unit rules as point lists.
+std::vector<SlicerCurveData> parse_mrk_curves(std::string_view text, const std::string& name) {
+  json root;
+  try {
+    root = json::parse(text.begin(), text.end());
+  } catch (const json::parse_error& e) {
+    throw FileError::at_line(name, line_of_byte(text, e.byte == 0 ? 0 : e.byte - 1), json_problem(e, text));
+  }
+  if (!root.is_object() || !root.contains("markups") || !root["markups"].is_array()) {
+    throw FileError(name, "", "not a Slicer markups file: expected a JSON object with a \"markups\" array");
+  }
+  std::vector<SlicerCurveData> curves;
+  const json& markups = root["markups"];
+  for (std::size_t m = 0; m < markups.size(); ++m) {
+    const json& markup = markups[m];
+    const std::string at = "/markups/" + std::to_string(m);
+    if (!markup.is_object()) fail_at(name, at, "expected a markup object, found " + type_name(markup));
+    if (!markup.contains("type")) fail_at(name, at, "markup has no \"type\"");
+    const std::string& type = require_string(markup["type"], name, at + "/type");
+    if (type != "ClosedCurve" && type != "Curve") continue;
+    SlicerCurveData curve;
+    curve.closed = type == "ClosedCurve";
+    CoordinateSystem system = CoordinateSystem::LPS;  // Slicer's default when the markup names none
+    if (markup.contains("coordinateSystem")) {
+      system = parse_system(require_string(markup["coordinateSystem"], name, at + "/coordinateSystem"), name,
+                            at + "/coordinateSystem");
+    }
+    const double scale =
+        markup.contains("coordinateUnits") ? unit_scale(markup["coordinateUnits"], name, at + "/coordinateUnits") : 1.0;
+    if (markup.contains("name")) curve.name = require_string(markup["name"], name, at + "/name");
+    if (!markup.contains("controlPoints") || !markup["controlPoints"].is_array()) {
+      fail_at(name, at + "/controlPoints", "the curve has no \"controlPoints\" array");
+    }
+    const json& points = markup["controlPoints"];
+    for (std::size_t i = 0; i < points.size(); ++i) {
+      const json& cp = points[i];
+      const std::string pat = at + "/controlPoints/" + std::to_string(i);
+      if (!cp.is_object()) fail_at(name, pat, "expected a control point object, found " + type_name(cp));
+      if (cp.contains("positionStatus")) {
+        const std::string& status = require_string(cp["positionStatus"], name, pat + "/positionStatus");
+        if (status != "defined") {
+          fail_at(name, pat + "/positionStatus",
+                  "curve control point is '" + status + "': every point of a curve must be placed (defined)");
+        }
+      }
+      if (!cp.contains("position") || !cp["position"].is_array() || cp["position"].size() != 3) {
+        fail_at(name, pat + "/position", "expected an array of 3 numbers");
+      }
+      Eigen::Vector3d p;
+      for (int k = 0; k < 3; ++k) {
+        const json& v = cp["position"][static_cast<std::size_t>(k)];
+        if (!v.is_number()) {
+          fail_at(name, pat + "/position/" + std::to_string(k),
+                  std::string("coordinate ") + "xyz"[k] + " is " + type_name(v) + ", not a number");
+        }
+        p[k] = v.get<double>();
+        if (!std::isfinite(p[k])) fail_at(name, pat + "/position/" + std::to_string(k), "not a finite number");
+      }
+      curve.points.push_back(convert_position(p * scale, system, CoordinateSystem::LPS));
+    }
+    const std::size_t need = curve.closed ? 3 : 2;
+    if (curve.points.size() < need) {
+      fail_at(name, at + "/controlPoints",
+              std::string("a ") + (curve.closed ? "closed curve" : "curve") + " needs at least " + std::to_string(need) +
+                  " control points, has " + std::to_string(curve.points.size()));
+    }
+    curves.push_back(std::move(curve));
+  }
+  if (curves.empty()) throw FileError(name, "", "holds no curve markup (type ClosedCurve or Curve)");
+  return curves;
+}
+
 }  // namespace osteon::morpho::detail
