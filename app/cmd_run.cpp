@@ -89,9 +89,33 @@ void run_run(const RunCommand& c) {
                   l.value("volume_mm3", 0.0));
     std::cout << line;
   }
+  // Regions of the labels on the finest level (regions.csv has every level).
+  if (!r["levels"].empty() && r["levels"][0].contains("regions")) {
+    const auto& l = r["levels"][0];
+    const auto region_line = [](const std::string& name, const nlohmann::json& part, const nlohmann::json* area) {
+      char line[256];
+      const nlohmann::json e = part.value("scan_to_surface_mm", nlohmann::json::object());
+      std::snprintf(line, sizeof line, "  region   %-32s %8lld points   %7.4f %7.4f %8.4f   %+8.4f   %s\n",
+                    name.c_str(), static_cast<long long>(part["scan_points"].get<std::int64_t>()),
+                    e.value("mean", 0.0), e.value("p95", 0.0), e.value("max", 0.0), e.value("mean_signed", 0.0),
+                    area ? (fixed(area->get<double>(), 1) + " mm2").c_str() : "");
+      return std::string(line);
+    };
+    for (const auto& g : l["regions"])
+      std::cout << region_line(g["name"].get<std::string>() + (g.value("damaged", false) ? " (damaged)" : ""), g,
+                               &g["area_mm2"]);
+    std::cout << region_line("(excluding damaged)", l["excluding_damaged"], nullptr);
+  }
   if (r.contains("morphometrics")) {
     for (const auto& m : r["morphometrics"]["measurements"]) {
-      if (m.contains("id")) continue;  // the catalog's are in measurements.csv
+      // The catalog's are in measurements.csv, except the two headline ones.
+      if (m.contains("id")) {
+        const std::string id = m["id"].get<std::string>();
+        const auto ends = [&](const std::string& tail) {
+          return id.size() >= tail.size() && id.compare(id.size() - tail.size(), tail.size(), tail) == 0;
+        };
+        if (!ends(".maximum_length") && !ends(".midshaft_circumference")) continue;
+      }
       std::cout << "  measure  " << m["name"].get<std::string>() << ": " << fixed(m["value"].get<double>(), 2)
                 << " mm\n";
     }

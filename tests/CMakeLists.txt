@@ -84,8 +84,17 @@ osteon_add_test_executable(osteon_sample_tests
     sample/manifest_test.cpp
     sample/run_test.cpp
     sample/cli_run_test.cpp
-  DEPS osteon::sample osteon::metrics osteon::sim osteon::core nlohmann_json::nlohmann_json)
+  DEPS osteon::sample osteon::metrics osteon::morpho osteon::report osteon::sim osteon::core nlohmann_json::nlohmann_json)
 add_dependencies(osteon_sample_tests osteon)
+# The report fixtures against docs/report.schema.json (python3-jsonschema; skipped without it).
+find_program(OSTEON_PYTHON3 python3)
+if(OSTEON_PYTHON3)
+  file(GLOB OSTEON_REPORT_FIXTURES ${PROJECT_SOURCE_DIR}/fixtures/report/*.json)
+  add_test(NAME report_fixtures_match_schema
+    COMMAND ${OSTEON_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/sample/validate_report_schema.py
+            ${PROJECT_SOURCE_DIR}/docs/report.schema.json ${OSTEON_REPORT_FIXTURES})
+  set_tests_properties(report_fixtures_match_schema PROPERTIES SKIP_RETURN_CODE 77)
+endif()
 
 # Public headers stay light (STYLE.md B12).
 add_test(NAME header_hygiene

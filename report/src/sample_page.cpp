@@ -403,7 +403,13 @@ void quality_section(HtmlPage& page, const Node& root, const std::vector<Node>& 
     if (levels[i]["scan_to_surface_mm"].present()) stat_rows.emplace_back(name, "scan → surface", levels[i]["scan_to_surface_mm"]);
     if (levels[i]["surface_to_scan_mm"].present()) stat_rows.emplace_back(name, "surface → scan", levels[i]["surface_to_scan_mm"]);
   }
-  if (!stat_rows.empty()) page.table(stats_table("Error statistics per level of detail [mm]", "direction", stat_rows));
+  if (!stat_rows.empty()) {
+    page.table(stats_table("Error statistics per level of detail [mm]", "direction", stat_rows));
+    page.paragraph("Surface → scan distances are dominated by the scan's ray spacing: a surface point between two "
+                   "scan lines is up to about half the spacing from the nearest scan point however exact the "
+                   "surface is (the demo sample's passes are simulated at 1.6 mm spacing), so they measure the "
+                   "scan's density more than the reconstruction's error.");
+  }
 
   // Coverage: one column per radius found in any level.
   std::set<double> radii;
@@ -438,15 +444,6 @@ void quality_section(HtmlPage& page, const Node& root, const std::vector<Node>& 
                                           count(poisson["triangles"].num()) + " triangles, " +
                                           with_unit(poisson["seconds"].num(), "s", 3)}});
   }
-
-  // Regions, when report.json has them.
-  std::vector<std::tuple<std::string, std::string, Node>> region_rows;
-  for (std::size_t i = 0; i < levels.size(); ++i) {
-    for (const Node& r : levels[i]["regions"].items()) {
-      region_rows.emplace_back(level_name(levels[i], i), r["name"].str().value_or(kDash), r["scan_to_surface_mm"]);
-    }
-  }
-  if (!region_rows.empty()) page.table(stats_table("Scan → surface error per region [mm]", "region", region_rows));
 
   if (!finest) return;
   const Node& fl = levels[*finest];
@@ -525,6 +522,123 @@ void quality_section(HtmlPage& page, const Node& root, const std::vector<Node>& 
              "Mean, P95 and max of the scan-to-surface distance of each level of detail against its target "
              "edge length (levels[].target_edge_mm, levels[].scan_to_surface_mm).");
   }
+}
+
+// Per region of the labels (levels[].regions, levels[].excluding_damaged, morphometrics.labels).
+void regions_section(HtmlPage& page, const Node& root, const std::vector<Node>& levels) {
+  bool any = false;
+  for (const Node& l : levels) any = any || l["regions"].present();
+  const Node labels = root["morphometrics"]["labels"];
+  if (!any && !labels.present()) return;
+  page.section("Regions");
+  page.paragraph("The regions of the labels file (" + labels["file"].str().value_or("labels") +
+                 ") transferred onto every level, placement " + labels["placement"].str().value_or(kDash) +
+                 ". Scan → surface: the scan points whose closest face lies in the region (signed: + outside; "
+                 "bias = signed mean). Surface → scan: samples of the region's faces to the nearest scan point. Area: "
+                 "the exact area inside the region's boundary on that level; Δ area relative to the Poisson mesh. "
+                 "All lengths in mm.");
+  // The first coverage radius of any level.
+  std::optional<double> radius;
+  for (const Node& l : levels) {
+    for (const Node& c : l["coverage"].items()) {
+      if (!radius) radius = c["radius_mm"].num();
+    }
+  }
+  const auto coverage_at = [&](const Node& part) -> std::string {
+    if (!radius) return kDash;
+    for (const Node& c : part["coverage"].items()) {
+      if (c["radius_mm"].num() == radius) return pct(c["share"].num());
+    }
+    return kDash;
+  };
+  Table t;
+  t.caption = "Regions per level";
+  t.header = {"level", "region", "parent", "damaged", "area [mm²]", "Δ area [%]", "scan points", "scan → surface mean",
+              "P95", "max", "bias", "surface → scan mean", "P95",
+              radius ? "coverage r = " + fmt(*radius) + " mm [%]" : std::string("coverage [%]")};
+  t.numeric = {false, false, false, false, true, true, true, true, true, true, true, true, true, true};
+  Table h;
+  h.caption = "Headline statistics: the whole surface and the surface without its damaged regions";
+  h.header = {"level", "surface", "scan points", "scan → surface mean", "P95", "max", "bias", "surface → scan mean",
+              "P95", t.header.back()};
+  h.numeric = {false, false, true, true, true, true, true, true, true, true};
+  std::vector<std::tuple<std::string, std::string, Node>> stat_rows;
+  for (std::size_t i = 0; i < levels.size(); ++i) {
+    const Node& l = levels[i];
+    const std::string name = level_name(l, i);
+    for (const Node& r : l["regions"].items()) {
+      const Node a = r["scan_to_surface_mm"], b = r["surface_to_scan_mm"];
+      t.rows.push_back({name, r["name"].str().value_or(kDash), r["parent"].str().value_or(""),
+                        yes_no(r["damaged"].boolean()), fmt(r["area_mm2"].num(), 6), pct_change(r["area_change"].num()),
+                        count(r["scan_points"].num()), fmt(a["mean"].num()), fmt(a["p95"].num()), fmt(a["max"].num()),
+                        fmt(a["mean_signed"].num()), fmt(b["mean"].num()), fmt(b["p95"].num()), coverage_at(r)});
+      if (a.present()) stat_rows.emplace_back(name, r["name"].str().value_or(kDash), a);
+    }
+    const Node x = l["excluding_damaged"];
+    if (!x.present()) continue;
+    const Node all_a = l["scan_to_surface_mm"], all_b = l["surface_to_scan_mm"];
+    const std::optional<double> n_all = all_a["count"].num();
+    h.rows.push_back({name, "all", count(n_all ? std::optional<double>(*n_all + all_a["cut_off_count"].num().value_or(0))
+                                              : std::nullopt),
+                      fmt(all_a["mean"].num()), fmt(all_a["p95"].num()), fmt(all_a["max"].num()),
+                      fmt(all_a["mean_signed"].num()), fmt(all_b["mean"].num()), fmt(all_b["p95"].num()), coverage_at(l)});
+    std::string left_out;
+    for (const Node& d : x["damaged_regions"].items()) left_out += (left_out.empty() ? "" : ", ") + d.str().value_or("");
+    const Node a = x["scan_to_surface_mm"], b = x["surface_to_scan_mm"];
+    h.rows.push_back({name, left_out.empty() ? "all (no damaged region)" : "without " + left_out,
+                      count(x["scan_points"].num()), fmt(a["mean"].num()), fmt(a["p95"].num()), fmt(a["max"].num()),
+                      fmt(a["mean_signed"].num()), fmt(b["mean"].num()), fmt(b["p95"].num()), coverage_at(x)});
+  }
+  if (!t.rows.empty()) page.table(t);
+  if (!h.rows.empty()) page.table(h);
+  if (!stat_rows.empty()) page.table(stats_table("Scan → surface error per region [mm]", "region", stat_rows));
+
+  // Landmarks and lines of the labels on every level.
+  const std::vector<Node> label_levels = labels["levels"].items();
+  if (label_levels.empty()) return;
+  Table lm;
+  lm.caption = "Labelled landmarks on the surface: position on " + label_levels[0]["level"].str().value_or("the first level") +
+               " (pass 1's frame) and distance moved onto each level's surface [mm]";
+  lm.header = {"landmark", "x", "y", "z"};
+  lm.numeric = {false, true, true, true};
+  Table ln;
+  ln.caption = "Labelled lines: length on each level's surface [mm] (— when not a connected curve)";
+  ln.header = {"line"};
+  ln.numeric = {false};
+  for (const Node& ll : label_levels) {
+    lm.header.push_back("moved, " + ll["level"].str().value_or(kDash));
+    lm.numeric.push_back(true);
+    ln.header.push_back(ll["level"].str().value_or(kDash));
+    ln.numeric.push_back(true);
+  }
+  for (const Node& mark : label_levels[0]["landmarks"].items()) {
+    const std::string mark_name = mark["name"].str().value_or(kDash);
+    std::vector<double> p = mark["position_mm"].numbers();
+    p.resize(3, std::nan(""));
+    std::vector<std::string> row = {mark_name, fmt(p[0], 6), fmt(p[1], 6), fmt(p[2], 6)};
+    for (const Node& ll : label_levels) {
+      std::string moved = kDash;
+      for (const Node& m : ll["landmarks"].items()) {
+        if (m["name"].str() == mark_name) moved = fmt(m["moved_mm"].num(), 3);
+      }
+      row.push_back(moved);
+    }
+    lm.rows.push_back(row);
+  }
+  for (const Node& line : label_levels[0]["lines"].items()) {
+    const std::string line_name = line["name"].str().value_or(kDash);
+    std::vector<std::string> row = {line_name};
+    for (const Node& ll : label_levels) {
+      std::string length = kDash;
+      for (const Node& m : ll["lines"].items()) {
+        if (m["name"].str() == line_name && m["connected"].boolean().value_or(false)) length = fmt(m["length_mm"].num(), 5);
+      }
+      row.push_back(length);
+    }
+    ln.rows.push_back(row);
+  }
+  if (!lm.rows.empty()) page.table(lm);
+  if (!ln.rows.empty()) page.table(ln);
 }
 
 void lod_section(HtmlPage& page, const Node& root, const std::vector<Node>& levels) {
@@ -987,6 +1101,7 @@ std::string sample_page_html(std::string_view report_json_text, const TriMesh* e
   HtmlPage page(page_title(root), subtitle);
   summary_section(page, root, levels, finest);
   quality_section(page, root, levels, finest);
+  regions_section(page, root, levels);
   lod_section(page, root, levels);
   cleaning_alignment_section(page, root);
   morphometrics_section(page, root);

@@ -136,7 +136,8 @@ class Reader {
 const std::vector<std::string>& manifest_keys() {
   static const std::vector<std::string> k = {
       "schema",        "comment", "id",         "subject",          "bone",       "scans",  "landmarks",
-      "initial_poses", "caliper", "reference_population", "parameters", "levels_of_detail", "tolerances", "metrics"};
+      "initial_poses", "caliper", "reference_population", "labels", "labels_placement", "parameters", "levels_of_detail",
+      "tolerances", "metrics"};
   return k;
 }
 
@@ -211,6 +212,14 @@ Manifest parse_manifest(std::string_view text, const std::string& path) {
   if (doc.contains("caliper")) m.caliper = r.file(doc["caliper"], "/caliper");
   if (doc.contains("reference_population"))
     m.reference_population = r.file(doc["reference_population"], "/reference_population");
+  if (doc.contains("labels")) m.labels = r.file(doc["labels"], "/labels");
+  if (doc.contains("labels_placement")) {
+    const std::string placement = r.text(doc["labels_placement"], "/labels_placement");
+    if (placement != "target_pose" && placement != "sample_frame")
+      r.fail("/labels_placement", "must be \"target_pose\" or \"sample_frame\", got " + doc["labels_placement"].dump());
+    if (!m.labels) r.fail("/labels_placement", "is given without /labels");
+    m.labels_placement = placement;
+  }
 
   m.parameters = recon::default_parameter_settings();
   if (doc.contains("parameters")) {

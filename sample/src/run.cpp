@@ -3,6 +3,7 @@
 #include "osteon/sample/run.h"
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -30,8 +31,11 @@
 #include "osteon/metrics/mesh_deviation.h"
 #include "osteon/metrics/mesh_quality.h"
 #include "osteon/metrics/point_index.h"
+#include "osteon/metrics/selection.h"
 #include "osteon/metrics/surface_index.h"
+#include "osteon/metrics/surface_sampling.h"
 #include "osteon/morpho/catalog.h"
+#include "osteon/morpho/labels.h"
 #include "osteon/morpho/reference_population.h"
 #include "osteon/morpho/landmark_files.h"
 #include "osteon/morpho/measurements.h"
@@ -188,6 +192,11 @@ class Runner {
   void run_pipeline();
   void summarise(const recon::PipelineResult& r);
   void level_metrics();
+  void level_regions(std::size_t li, const TriMesh& mesh, const metrics::PointToSurfaceResult& ps,
+                     const metrics::SurfaceToScanResult& sc, const StatsOptions& so, ojson& j);
+  ojson masked_metrics(const std::vector<bool>& face_mask, const metrics::PointToSurfaceResult& ps,
+                       const metrics::SurfaceToScanResult& sc, const StatsOptions& so, const std::string& what) const;
+  ojson labels_morphometrics() const;
   void morphometrics();
   void checks();
   void write_tables();
@@ -219,6 +228,9 @@ class Runner {
   std::vector<Level> levels_;
   ojson levels_json_ = ojson::array();
   ojson error_map_, morpho_, checks_;
+  // The labels (manifest "labels") and their transfer onto each level (same order as levels_).
+  std::optional<morpho::SampleLabels> labels_;
+  std::vector<morpho::MeshLabels> level_labels_;
 
   void write_sample_page_html() {
     // The page is the report helper's (osteon/report/sample_page.h); a page that cannot be drawn
@@ -278,11 +290,14 @@ void Runner::load_inputs() {
   if (m_.caliper) caliper.push_back(input(*m_.caliper));
   ojson reference = ojson::array();
   if (m_.reference_population) reference.push_back(input(*m_.reference_population));
+  ojson labels = ojson::array();
+  if (m_.labels) labels.push_back(input(*m_.labels));
   inputs_ = {{"manifest", {{"path", m_.path}, {"sha256", m_.sha256}}},
              {"scans", scans},
              {"landmarks", marks},
              {"caliper", caliper},
-             {"reference_population", reference}};
+             {"reference_population", reference},
+             {"labels", labels}};
   stage_file_.clear();
 }
 
@@ -594,6 +609,7 @@ void Runner::level_metrics() {
     for (const metrics::Coverage& c : sc.coverage)
       cov.push_back({{"radius_mm", c.radius_mm}, {"share", c.covered_fraction}});
     j["coverage"] = cov;
+    if (labels_) level_regions(li, mesh, ps, sc, so, j);
     levels_json_.push_back(j);
 
     if (li == 0) {
@@ -658,6 +674,142 @@ void Runner::level_metrics() {
   stage_file_.clear();
 }
 
+// Statistics of the part of a level's surface that `face_mask` selects: the scan points whose
+// closest face (over the whole mesh, ps.face) is selected, and the surface samples of the selected
+// faces with the weight those faces give them (metrics::sample_subset), as the region masks of
+// osteon::metrics define them (docs/metrics.md, "Region masks"). A part without scan points or
+// samples gets no Stats (absent, not zeros).
+ojson Runner::masked_metrics(const std::vector<bool>& face_mask, const metrics::PointToSurfaceResult& ps,
+                             const metrics::SurfaceToScanResult& sc, const StatsOptions& so,
+                             const std::string& what) const {
+  ojson e;
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index p = 0; p < ps.face.size(); ++p)
+    if (face_mask[static_cast<std::size_t>(ps.face[p])]) rows.push_back(p);
+  e["scan_points"] = static_cast<std::int64_t>(rows.size());
+  if (!rows.empty()) {
+    Eigen::VectorXd d(static_cast<Eigen::Index>(rows.size())), s(d.size());
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      d[static_cast<Eigen::Index>(k)] = ps.distance_mm[rows[k]];
+      s[static_cast<Eigen::Index>(k)] = ps.signed_distance_mm[rows[k]];
+    }
+    e["scan_to_surface_mm"] = stats_json(make_stats(d, &s, nullptr, so));
+  }
+  metrics::IndexSelection selection;
+  selection.restrict_to.emplace();
+  for (std::size_t f = 0; f < face_mask.size(); ++f)
+    if (face_mask[f]) selection.restrict_to->push_back(static_cast<std::int64_t>(f));
+  const metrics::SampleSubset subset = metrics::sample_subset(sc.samples, selection, what);
+  e["faces"] = subset.n_faces;
+  e["faces_area_mm2"] = subset.area_mm2;
+  if (subset.n_selected > 0 && subset.area_mm2 > 0) {
+    const Eigen::VectorXd d = metrics::selected_values(subset, sc.sample_distance_mm);
+    const Eigen::VectorXd w = metrics::selected_values(subset, subset.weight_mm2);
+    e["surface_to_scan_mm"] = stats_json(make_stats(d, nullptr, &w, so));
+    ojson cov = ojson::array();
+    for (const double r : m_.metrics.coverage_radii_mm) {
+      double covered = 0, total = 0;
+      for (Eigen::Index k = 0; k < d.size(); ++k) {
+        total += w[k];
+        if (d[k] <= r) covered += w[k];
+      }
+      cov.push_back({{"radius_mm", r}, {"share", covered / total}});
+    }
+    e["coverage"] = cov;
+  }
+  return e;
+}
+
+// The labels on one level: transferred (one placement for every level: the Poisson mesh's),
+// then per region the statistics of masked_metrics, and the headline statistics with the damaged
+// regions left out.
+void Runner::level_regions(std::size_t li, const TriMesh& mesh, const metrics::PointToSurfaceResult& ps,
+                           const metrics::SurfaceToScanResult& sc, const StatsOptions& so, ojson& j) {
+  const Level& L = levels_[li];
+  morpho::LabelTransferOptions to;
+  to.name = "'" + L.file + "'";
+  if (li == 0) {
+    to.placement =
+        m_.labels_placement == "sample_frame" ? morpho::Placement::SampleFrame : morpho::Placement::TargetPose;
+  } else {
+    to.world_from_bone = level_labels_[0].world_from_bone;
+  }
+  stage_file_ = m_.labels->path + "' on '" + L.file;
+  morpho::MeshLabels ml = morpho::transfer_labels(*labels_, mesh, to);
+  stage_file_ = L.file;
+  for (const Diagnostic& d : ml.diagnostics)
+    diagnostics_.push_back({{"code", d.code}, {"message", m_.labels->path + " on " + L.file + ": " + d.message}});
+  const std::size_t n_f = static_cast<std::size_t>(mesh.n_faces());
+  std::vector<bool> damaged(n_f, false);
+  ojson damaged_names = ojson::array();
+  ojson regions = ojson::array();
+  for (std::size_t k = 0; k < ml.regions.size(); ++k) {
+    const morpho::MeshRegion& r = ml.regions[k];
+    metrics::IndexSelection selection;
+    selection.restrict_to = r.faces;
+    const std::vector<bool> mask = metrics::selection_mask(
+        selection, mesh.n_faces(), m_.labels->path + ": region '" + r.name + "' on " + L.file);
+    if (r.damaged) {
+      damaged_names.push_back(r.name);
+      for (std::size_t f = 0; f < n_f; ++f) damaged[f] = damaged[f] || mask[f];
+    }
+    ojson e;
+    e["name"] = r.name;
+    const morpho::Label* label = labels_->find(r.name);
+    if (label && !label->parent.empty()) e["parent"] = label->parent;
+    e["damaged"] = r.damaged;
+    e["area_mm2"] = r.area_mm2;
+    if (li > 0 && k < level_labels_[0].regions.size() && level_labels_[0].regions[k].area_mm2 > 0)
+      e["area_change"] = r.area_mm2 / level_labels_[0].regions[k].area_mm2 - 1;
+    else if (li == 0)
+      e["area_change"] = 0.0;
+    const ojson m = masked_metrics(mask, ps, sc, so, "region '" + r.name + "'");
+    for (const auto& [key, value] : m.items()) e[key] = value;
+    regions.push_back(e);
+  }
+  j["regions"] = regions;
+  std::vector<bool> kept(n_f);
+  for (std::size_t f = 0; f < n_f; ++f) kept[f] = !damaged[f];
+  ojson x;
+  x["damaged_regions"] = damaged_names;
+  const ojson m = masked_metrics(kept, ps, sc, so, "surface without the damaged regions");
+  for (const auto& [key, value] : m.items()) x[key] = value;
+  j["excluding_damaged"] = x;
+  level_labels_.push_back(std::move(ml));
+}
+
+// Landmarks (moved distance) and lines (length, connected) of the labels on every level.
+ojson Runner::labels_morphometrics() const {
+  ojson j;
+  j["file"] = m_.labels->path;
+  j["schema"] = morpho::kLabelsSchema;
+  j["placement"] = m_.labels_placement;
+  if (!level_labels_.empty()) {
+    const Eigen::Matrix4d T = level_labels_[0].world_from_bone.matrix();
+    ojson rows = ojson::array();
+    for (int r = 0; r < 4; ++r) rows.push_back({T(r, 0), T(r, 1), T(r, 2), T(r, 3)});
+    j["world_from_bone"] = rows;
+  }
+  ojson levels = ojson::array();
+  for (std::size_t li = 0; li < level_labels_.size(); ++li) {
+    const morpho::MeshLabels& ml = level_labels_[li];
+    ojson marks = ojson::array(), lines = ojson::array();
+    for (const morpho::MeshLandmark& l : ml.landmarks) {
+      ojson e = {{"name", l.name}, {"position_mm", vec3(l.position_mm)}, {"face", l.face}};
+      put(e, "moved_mm", l.moved_mm);
+      marks.push_back(e);
+    }
+    for (const morpho::MeshLine& l : ml.lines) {
+      ojson e = {{"name", l.name}, {"points", l.points_mm.rows()}, {"connected", l.connected}};
+      put(e, "length_mm", l.length_mm);
+      lines.push_back(e);
+    }
+    levels.push_back({{"level", levels_[li].name}, {"landmarks", marks}, {"lines", lines}});
+  }
+  j["levels"] = levels;
+  return j;
+}
+
 void Runner::morphometrics() {
   stage_ = "morphometrics";
   progress("morphometrics", 0.95);
@@ -699,6 +851,7 @@ void Runner::morphometrics() {
   if (mp.volume) j["pose"]["principal_moments"] = vec3(mp.volume->principal_moments_mm5);
   ojson ms = ojson::array();
   std::vector<std::pair<std::string, double>> digital;
+  std::vector<std::pair<std::string, std::string>> digital_ids;  // catalog id -> name
   const auto add = [&](const std::string& name, double v, const std::string& method,
                        const std::string& id = "") {
     if (!std::isfinite(v)) return;
@@ -707,13 +860,18 @@ void Runner::morphometrics() {
     ms.push_back(e);
     digital.emplace_back(name, v);
   };
-  add("maximum length", lb.length.maximum_length_mm,
-      "osteometric board (max over a 10 degree tilt), " + finest->file);
+  // For the bones the catalog knows, its "Maximum length" and "Midshaft circumference" are the
+  // ones reported (with their definitions and ids): each measurement is listed once.
+  const std::optional<morpho::Bone> catalog_bone = morpho::parse_bone(m_.bone.name);
+  if (!catalog_bone)
+    add("maximum length", lb.length.maximum_length_mm,
+        "osteometric board (max over a 10 degree tilt), " + finest->file);
   char level[32];
   std::snprintf(level, sizeof level, "%g%%", 100 * m_.metrics.section_level);
   if (lb.midshaft.outer >= 0) {
     const std::string at = "plane section at " + std::string(level) + " of the axial length, ";
-    add("midshaft circumference", lb.midshaft.hull_perimeter_mm, at + "convex hull perimeter (a tape)");
+    if (!catalog_bone)
+      add("midshaft circumference", lb.midshaft.hull_perimeter_mm, at + "convex hull perimeter (a tape)");
     add("midshaft contour perimeter", lb.midshaft.perimeter_mm, at + "contour length");
     add("midshaft maximum diameter", lb.midshaft.max_diameter_mm, at + "largest caliper width");
     add("midshaft minimum diameter", lb.midshaft.min_diameter_mm, at + "smallest caliper width");
@@ -722,7 +880,7 @@ void Runner::morphometrics() {
                             {"message", finest->file + ": the midshaft plane cuts no closed loop"}});
   }
   // The named catalog of long-bone measurements, for the bones it knows.
-  if (const std::optional<morpho::Bone> bone = morpho::parse_bone(m_.bone.name)) {
+  if (const std::optional<morpho::Bone> bone = catalog_bone) {
     morpho::CatalogOptions co;
     co.bone = *bone;
     co.side = m_.bone.side == "L" ? morpho::Side::Left : morpho::Side::Right;
@@ -769,12 +927,14 @@ void Runner::morphometrics() {
         }
         ms.push_back(e);
         digital.emplace_back(c.name, *c.value_mm);
+        digital_ids.emplace_back(c.id, c.name);
       } else {
         diagnostics_.push_back({{"code", "sample.catalog_undefined"}, {"message", c.id + ": " + c.reason}});
       }
     }
   }
   j["measurements"] = ms;
+  if (labels_) j["labels"] = labels_morphometrics();
 
   if (m_.caliper) {
     stage_file_ = m_.caliper->path;
@@ -812,8 +972,20 @@ void Runner::morphometrics() {
     ojson pairs = ojson::array();
     std::vector<double> a, b;
     for (const auto& [name, value] : caliper) {
-      const auto it =
-          std::find_if(digital.begin(), digital.end(), [&](const auto& d) { return d.first == name; });
+      // A caliper name matches a digital one ignoring case ("maximum length" is the catalog's
+      // "Maximum length"), or a catalog id ("tibia.maximum_length") or its last part
+      // ("maximum_length", underscores for spaces).
+      const auto lower = [](std::string t) {
+        for (char& c : t) c = c == '_' ? ' ' : static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        return t;
+      };
+      std::string wanted = lower(name);
+      for (const auto& [id, catalog_name] : digital_ids) {
+        const std::string tail = id.substr(id.find('.') + 1);
+        if (name == id || lower(tail) == wanted) wanted = lower(catalog_name);
+      }
+      const auto it = std::find_if(digital.begin(), digital.end(),
+                                   [&](const auto& d) { return lower(d.first) == wanted; });
       if (it == digital.end()) {
         diagnostics_.push_back({{"code", "sample.caliper_unmatched"},
                                 {"message", m_.caliper->path + ": caliper measurement '" + name +
@@ -956,6 +1128,41 @@ void Runner::write_tables() {
                   l["coverage"].empty() ? ojson(nullptr) : l["coverage"][0]["share"]});
   }
   write_text("levels_csv", "levels.csv", s);
+  if (labels_) {
+    // regions.csv: one row per level and region, then per level the surface without the damaged
+    // regions (region "(excluding damaged)") and the whole surface ("(all)").
+    s = csv_row({"level", "region", "parent", "damaged", "area_mm2", "area_change", "faces", "faces_area_mm2",
+                 "scan_points", "scan_to_surface_mean_mm", "scan_to_surface_rms_mm", "scan_to_surface_p95_mm",
+                 "scan_to_surface_max_mm", "scan_to_surface_mean_signed_mm", "surface_to_scan_mean_mm",
+                 "surface_to_scan_p95_mm", "surface_to_scan_max_mm", "coverage_radius_mm", "coverage_share"});
+    const auto row = [&](const ojson& level, const ojson& name, const ojson& r, const ojson& area, const ojson& faces,
+                         const ojson& faces_area, const ojson& points, const ojson& s2s, const ojson& sts,
+                         const ojson& cov) {
+      const auto g = [&](const ojson& stats, const char* key) { return get_or_null(stats, {key}); };
+      return csv_row({level["name"], name, get_or_null(r, {"parent"}), get_or_null(r, {"damaged"}), area,
+                      get_or_null(r, {"area_change"}), faces, faces_area, points, g(s2s, "mean"), g(s2s, "rms"),
+                      g(s2s, "p95"), g(s2s, "max"), g(s2s, "mean_signed"), g(sts, "mean"), g(sts, "p95"),
+                      g(sts, "max"), cov.is_array() && !cov.empty() ? cov[0]["radius_mm"] : ojson(nullptr),
+                      cov.is_array() && !cov.empty() ? cov[0]["share"] : ojson(nullptr)});
+    };
+    for (const ojson& l : levels_json_) {
+      if (!l.contains("regions")) continue;
+      for (const ojson& r : l["regions"])
+        s += row(l, r["name"], r, r["area_mm2"], r["faces"], r["faces_area_mm2"], r["scan_points"],
+                 get_or_null(r, {"scan_to_surface_mm"}), get_or_null(r, {"surface_to_scan_mm"}),
+                 get_or_null(r, {"coverage"}));
+      const ojson& x = l["excluding_damaged"];
+      s += row(l, "(excluding damaged)", ojson::object(), nullptr, x["faces"], x["faces_area_mm2"], x["scan_points"],
+               get_or_null(x, {"scan_to_surface_mm"}), get_or_null(x, {"surface_to_scan_mm"}),
+               get_or_null(x, {"coverage"}));
+      // Every scan point: those kept by the cut-off and those beyond it.
+      const ojson& all = l["scan_to_surface_mm"];
+      const std::int64_t points = all["count"].get<std::int64_t>() + all.value("cut_off_count", std::int64_t{0});
+      s += row(l, "(all)", ojson::object(), l["area_mm2"], l["triangles"], l["area_mm2"], points, all,
+               l["surface_to_scan_mm"], l["coverage"]);
+    }
+    write_text("regions_csv", "regions.csv", s);
+  }
   // cleaning.csv
   s = csv_row({"pass", "file", "points_in", "points_kept", "crop", "slab", "plasticine", "other"});
   for (const ojson& c : report_["cleaning"])
@@ -1029,6 +1236,7 @@ RunSummary Runner::run() {
   for (const ManifestFile& f : m_.landmarks) inputs.push_back(f.open);
   if (m_.caliper) inputs.push_back(m_.caliper->open);
   if (m_.reference_population) inputs.push_back(m_.reference_population->open);
+  if (m_.labels) inputs.push_back(m_.labels->open);
   for (const std::string& in : inputs) {
     fs::path folder = fs::path(in).parent_path();
     if (folder.empty()) folder = ".";
@@ -1037,6 +1245,9 @@ RunSummary Runner::run() {
                          "'; choose another folder");
     }
   }
+  // The labels are read before anything runs: a broken file is an error of the input (FileError
+  // naming it and the JSON pointer), not of a stage an hour later.
+  if (m_.labels) labels_ = morpho::read_labels(m_.labels->open);
   reuse_ = find_reusable();
   // Stale outputs of an earlier run go first, so that none can pass for this run's (a reused
   // reconstruction stays).
@@ -1046,7 +1257,7 @@ RunSummary Runner::run() {
     const bool lod = name.rfind("lod_", 0) == 0 && name.size() > 8 && name.substr(name.size() - 4) == ".ply";
     static const std::vector<std::string> ours = {
         "cloud.ply",  "poisson.ply",   "error_map.ply", "report.json",      "report.html",  "provenance.json",
-        "levels.csv", "alignment.csv", "cleaning.csv",  "measurements.csv", "agreement.csv"};
+        "levels.csv", "alignment.csv", "cleaning.csv",  "measurements.csv", "agreement.csv", "regions.csv"};
     if (lod || std::find(ours.begin(), ours.end(), name) != ours.end()) fs::remove(e.path(), ec);
   }
 
@@ -1090,7 +1301,7 @@ RunSummary Runner::run() {
   }
   timings_["total"] = seconds_since(start_);
   ojson inputs_list = ojson::array();
-  for (const char* role : {"scans", "landmarks", "caliper", "reference_population"})
+  for (const char* role : {"scans", "landmarks", "caliper", "reference_population", "labels"})
     if (inputs_.contains(role))
       for (const ojson& in : inputs_[role])
         inputs_list.push_back({{"path", in["path"]}, {"sha256", in["sha256"]}, {"bytes", in["bytes"]}});

@@ -21,7 +21,7 @@ using json = nlohmann::json;
 class ManifestTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    for (const char* f : {"p1.ply", "p2.ply", "m1.csv", "m2.csv", "caliper.csv"})
+    for (const char* f : {"p1.ply", "p2.ply", "m1.csv", "m2.csv", "caliper.csv", "labels.json"})
       test::write_text(dir_.file(f), "x");
   }
   json full() const {
@@ -178,6 +178,31 @@ TEST_F(ManifestTest, InitialPosesMustBeRigid) {
       << error_of(doc);
 }
 
+TEST_F(ManifestTest, LabelsFileAndPlacement) {
+  json doc = full();
+  EXPECT_FALSE(parse_manifest(doc.dump(), path()).labels.has_value());
+  doc["labels"] = "labels.json";
+  const Manifest m = parse_manifest(doc.dump(), path());
+  ASSERT_TRUE(m.labels.has_value());
+  EXPECT_EQ(m.labels->path, "labels.json");
+  EXPECT_EQ(m.labels->open, dir_.file("labels.json"));
+  EXPECT_EQ(m.labels_placement, "target_pose");
+  doc["labels_placement"] = "sample_frame";
+  EXPECT_EQ(parse_manifest(doc.dump(), path()).labels_placement, "sample_frame");
+  doc["labels_placement"] = "mirror";
+  EXPECT_NE(error_of(doc).find("/labels_placement: must be \"target_pose\" or \"sample_frame\""), std::string::npos)
+      << error_of(doc);
+  // A labels path that does not exist: the error names the file and where the manifest lists it.
+  doc.erase("labels_placement");
+  doc["labels"] = "no_such_labels.json";
+  const std::string e = error_of(doc);
+  EXPECT_NE(e.find("no_such_labels.json"), std::string::npos) << e;
+  EXPECT_NE(e.find("/labels"), std::string::npos) << e;
+  doc.erase("labels");
+  doc["labels_placement"] = "target_pose";
+  EXPECT_NE(error_of(doc).find("/labels_placement: is given without /labels"), std::string::npos) << error_of(doc);
+}
+
 TEST(Manifest, SchemaFileDeclaresExactlyTheKeysTheReaderTakes) {
   const json schema =
       json::parse(read_file(std::string(OSTEON_FIXTURES_DIR) + "/../docs/sample.schema.json"));
@@ -195,6 +220,9 @@ TEST(Manifest, DemoSampleParses) {
   EXPECT_EQ(m.scans.size(), 2u);
   EXPECT_EQ(m.landmarks.size(), 2u);
   EXPECT_TRUE(m.caliper.has_value());
+  ASSERT_TRUE(m.labels.has_value());
+  EXPECT_EQ(m.labels->path, "labels.json");
+  EXPECT_EQ(m.labels_placement, "target_pose");
   EXPECT_EQ(m.parameters.pipeline.poisson_options.depth, 9);
   EXPECT_EQ(m.parameters.pipeline.levels_of_detail.size(), 2u);
 }

@@ -9,7 +9,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cmath>
+#include <map>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -23,7 +25,11 @@
 #include "osteon/core/csv.h"
 #include "osteon/core/error.h"
 #include "osteon/core/io.h"
+#include "osteon/metrics/coverage.h"
+#include "osteon/metrics/distance.h"
 #include "osteon/metrics/statistics.h"
+#include "osteon/morpho/labels.h"
+#include "osteon/report/sample_page.h"
 #include "osteon/sample/manifest.h"
 #include "osteon/sample/stats.h"
 #include "osteon/sim/analytic_shapes.h"
@@ -81,6 +87,50 @@ Scene& scene() {
     // Simulated caliper readings: the closed-form values rounded to 0.5 mm.
     const double h = std::pow((kB - kC) / (kB + kC), 2);
     const double perimeter = kPi * (kB + kC) * (1 + 3 * h / (10 + std::sqrt(4 - 3 * h)));
+    // Labels authored on the true ellipsoid in pass 1's frame (labels_placement "sample_frame"):
+    // a cap x > 12 mm with a tip x > 17 mm inside it, a damaged cap x < -15 mm, a landmark at the
+    // +x pole and a line along the y = 0 meridian (mesh-frame coordinates, then into pass 1).
+    {
+      const Eigen::Isometry3d T = scan.passes[0].pass_from_mesh;
+      TriMesh in_pass1 = bone;
+      for (Eigen::Index v = 0; v < bone.V.rows(); ++v) in_pass1.V.row(v) = (T * Eigen::Vector3d(bone.V.row(v))).transpose();
+      const auto ring = [&](double x) {
+        const double k = std::sqrt(1 - (x / kA) * (x / kA));
+        Points3 loop(48, 3);
+        for (int i = 0; i < 48; ++i) {
+          const double t = 2 * kPi * i / 48;
+          loop.row(i) = (T * Eigen::Vector3d(x, kB * k * std::cos(t), kC * k * std::sin(t))).transpose();
+        }
+        return loop;
+      };
+      std::vector<morpho::LabelSource> sources(5);
+      sources[0].name = "cap";
+      sources[0].kind = morpho::LabelKind::Region;
+      sources[0].loops_mm = {ring(12)};
+      sources[0].seed_mm = T * Eigen::Vector3d(kA, 0, 0);
+      sources[1].name = "tip";
+      sources[1].kind = morpho::LabelKind::Region;
+      sources[1].parent = "cap";
+      sources[1].loops_mm = {ring(17)};
+      sources[1].seed_mm = T * Eigen::Vector3d(kA, 0, 0);
+      sources[2].name = "damaged";
+      sources[2].kind = morpho::LabelKind::Region;
+      sources[2].damaged = true;
+      sources[2].loops_mm = {ring(-15)};
+      sources[2].seed_mm = T * Eigen::Vector3d(-kA, 0, 0);
+      sources[3].name = "pole";
+      sources[3].point_mm = T * Eigen::Vector3d(kA, 0, 0);
+      sources[4].name = "meridian";
+      sources[4].kind = morpho::LabelKind::Line;
+      sources[4].polyline_mm.resize(20, 3);
+      for (int i = 0; i < 20; ++i) {
+        const double t = 0.3 + 0.9 * i / 19;
+        sources[4].polyline_mm.row(i) = (T * Eigen::Vector3d(kA * std::cos(t), 0, kC * std::sin(t))).transpose();
+      }
+      morpho::MakeLabelsOptions mo;
+      mo.sample_id = "ellipsoid-20-13-10";
+      morpho::write_labels(s->dir.file("labels.json"), morpho::make_labels(sources, in_pass1, mo));
+    }
     test::write_text(s->dir.file("caliper.csv"),
                      "measurement,value\nmaximum length," + g17(std::round(2 * kA * 2) / 2) +
                          "\nmidshaft circumference," + g17(std::round(perimeter * 2) / 2) +
@@ -93,12 +143,13 @@ Scene& scene() {
         {"scans", {"pass1.ply", "pass2.ply", "pass3.ply"}},
         {"initial_poses", poses},
         {"caliper", "caliper.csv"},
-        // ICP starts from the true poses; on the smooth ellipsoid it creeps by ~1e-5 rad per step
-        // instead of meeting the default 1e-8 rad tolerance, which says nothing about the metrics.
+        {"labels", "labels.json"},
+        {"labels_placement", "sample_frame"},
+        // ICP at its default tolerances: the robust scale may only shrink (docs/recon.md), so it
+        // no longer creeps on this smooth ellipsoid.
         {"parameters",
          {{"poisson", {{"depth", 7}}},
-          {"clean", {{"min_foot_points", 3}}},
-          {"icp", {{"rotation_tolerance_rad", 1e-4}, {"translation_tolerance_mm", 1e-3}}}}},
+          {"clean", {{"min_foot_points", 3}}}}},
         {"levels_of_detail", {"2:0.2"}},
         {"tolerances", {{"mean_error_mm", 0.05}, {"p95_error_mm", 0.001}, {"max_lod_deviation_p95_mm", 0.5}}},
         {"metrics", {{"coverage_radii_mm", {1.0, 2.0}}, {"sample_spacing_mm", 0.5}, {"histogram_bins", 20}}}};
@@ -201,7 +252,7 @@ TEST(SampleRun, EllipsoidLevelsMatchTheClosedForm) {
   EXPECT_EQ(map.C.rows(), map.n_vertices());
   for (const char* f :
        {"report.json", "provenance.json", "poisson.ply", "lod_2.000_0.200.ply", "cloud.ply", "error_map.ply",
-        "levels.csv", "alignment.csv", "cleaning.csv", "measurements.csv", "agreement.csv"})
+        "levels.csv", "alignment.csv", "cleaning.csv", "measurements.csv", "agreement.csv", "regions.csv"})
     EXPECT_TRUE(fs::exists(s.dir.file(std::string("out/") + f))) << f;
 }
 
@@ -292,6 +343,86 @@ TEST(SampleRun, CsvTablesHoldTheNumbersOfReportJson) {
   ASSERT_EQ(agree.size(), 5u);
   EXPECT_EQ(std::stod(agree[1][1]),
             s.report["morphometrics"]["agreement"]["pairs"][0]["digital"].get<double>());
+}
+
+// Per-region numbers against a recomputation from the files the run wrote: the labels
+// transferred again onto each level, the scan points whose closest face is in the region
+// (metrics::point_to_surface with a face mask) and the region's samples (surface_to_scan with a
+// face mask).
+TEST(SampleRun, RegionsMatchABruteForceRecomputation) {
+  const Scene& s = scene();
+  ASSERT_EQ(s.run.status, "ok") << s.run.error;
+  const json& r = s.report;
+  const morpho::SampleLabels labels = morpho::read_labels(s.dir.file("labels.json"));
+  const PointCloud cloud = read_point_cloud(s.dir.file("out/cloud.ply"));
+  const auto n_points = static_cast<std::int64_t>(cloud.n_points());
+  const auto regions_csv = read_csv(s.dir.file("out/regions.csv"));
+  EXPECT_EQ(regions_csv.size(), 1 + r["levels"].size() * (3 + 2));
+  for (const json& l : r["levels"]) {
+    const std::string name = l["name"];
+    const TriMesh mesh = read_mesh(s.dir.file("out/" + l["file"].get<std::string>()));
+    const morpho::MeshLabels ml = morpho::transfer_labels(labels, mesh);  // SampleFrame, as the manifest says
+    ASSERT_EQ(l["regions"].size(), 3u) << name;
+    std::int64_t damaged_points = 0;
+    for (std::size_t k = 0; k < 3; ++k) {
+      const json& e = l["regions"][k];
+      const morpho::MeshRegion& region = ml.regions[k];
+      ASSERT_EQ(e["name"], region.name);
+      metrics::PointToSurfaceOptions po;
+      po.faces.restrict_to = region.faces;
+      const metrics::PointToSurfaceResult ps = metrics::point_to_surface(cloud.P, mesh, po);
+      const std::int64_t in_region = n_points - ps.n_deselected_by_face;
+      EXPECT_EQ(e["scan_points"].get<std::int64_t>(), in_region) << name << " " << region.name;
+      ASSERT_GT(in_region, 50) << name << " " << region.name;
+      EXPECT_NEAR(e["scan_to_surface_mm"]["mean"].get<double>(), ps.statistics.summary.mean, 1e-12);
+      EXPECT_NEAR(e["scan_to_surface_mm"]["max"].get<double>(), ps.statistics.summary.max, 1e-12);
+      metrics::SurfaceToScanOptions so;
+      so.sampling.sample_spacing_mm = 0.5;
+      so.coverage_radii_mm = {1.0, 2.0};
+      so.faces.restrict_to = region.faces;
+      const metrics::SurfaceToScanResult sc = metrics::surface_to_scan(mesh, cloud.P, so);
+      EXPECT_NEAR(e["surface_to_scan_mm"]["mean"].get<double>(), sc.statistics.summary.mean, 1e-12);
+      EXPECT_NEAR(e["faces_area_mm2"].get<double>(), sc.area_mm2, 1e-9);
+      EXPECT_NEAR(e["coverage"][1]["share"].get<double>(), sc.coverage[1].covered_fraction, 1e-12);
+      EXPECT_EQ(e["faces"].get<std::int64_t>(), static_cast<std::int64_t>(region.faces.size()));
+      // The exact (clipped) area and the area of the faces assigned to the region agree to the
+      // faces straddling the boundary; the region keeps its area across levels.
+      EXPECT_NEAR(e["area_mm2"].get<double>(), region.area_mm2, 1e-9);
+      EXPECT_NEAR(e["faces_area_mm2"].get<double>(), e["area_mm2"].get<double>(), 0.1 * e["area_mm2"].get<double>());
+      EXPECT_LT(std::abs(e["area_change"].get<double>()), 0.03) << name << " " << region.name;
+      if (e["damaged"].get<bool>()) damaged_points += in_region;
+    }
+    EXPECT_EQ(l["regions"][1]["parent"], "cap");
+    EXPECT_TRUE(l["regions"][2]["damaged"].get<bool>());
+    // The tip lies inside the cap.
+    EXPECT_LT(l["regions"][1]["scan_points"].get<std::int64_t>(), l["regions"][0]["scan_points"].get<std::int64_t>());
+    const json& x = l["excluding_damaged"];
+    EXPECT_EQ(x["damaged_regions"], json::array({"damaged"}));
+    EXPECT_EQ(x["scan_points"].get<std::int64_t>(), n_points - damaged_points);
+    EXPECT_EQ(x["faces"].get<std::int64_t>(), l["triangles"].get<std::int64_t>() - l["regions"][2]["faces"].get<std::int64_t>());
+  }
+  const json& lm = r["morphometrics"]["labels"];
+  EXPECT_EQ(lm["placement"], "sample_frame");
+  ASSERT_EQ(lm["levels"].size(), r["levels"].size());
+  for (const json& level : lm["levels"]) {
+    ASSERT_EQ(level["landmarks"].size(), 1u);
+    EXPECT_LT(level["landmarks"][0]["moved_mm"].get<double>(), 0.5);  // the pole, within the LOD's error
+    ASSERT_EQ(level["lines"].size(), 1u);
+    EXPECT_TRUE(level["lines"][0]["connected"].get<bool>());
+    // The meridian from t = 0.3 to 1.2 of the (20, 10) ellipse: about 12.5 mm long.
+    EXPECT_GT(level["lines"][0]["length_mm"].get<double>(), 10.0);
+  }
+}
+
+// The page draws the regions: the Regions section, the headline table without the damaged
+// region, the landmarks and lines, and the note under the surface-to-scan statistics.
+TEST(SampleRun, PageShowsTheRegions) {
+  const Scene& s = scene();
+  const std::string html = report::sample_page_html(read_file(s.dir.file("out/report.json")), nullptr);
+  for (const char* text : {">Regions<", "Regions per level", "without damaged", "Headline statistics", ">tip<",
+                           ">cap<", "Labelled landmarks", ">pole<", "Labelled lines", ">meridian<",
+                           "are dominated by the scan"})
+    EXPECT_NE(html.find(text), std::string::npos) << text;
 }
 
 json without_timings(json r) {
@@ -419,6 +550,26 @@ TEST(SampleRun, CatalogMeasurementsArePlacedInTheReferencePopulation) {
   const double equal = (value == 30) + (value == 40) + (value == 50);
   EXPECT_NEAR(ref["percentile"].get<double>(), 100 * (below + equal / 2) / 3, 1e-9);
   EXPECT_EQ(ref["implausible"], false);
+  // Each measurement once: the catalog's "Maximum length" and "Midshaft circumference" replace
+  // the board length and hull perimeter, and the caliper's "maximum length" and "midshaft
+  // circumference" pair with them (names match ignoring case).
+  std::map<std::string, int> seen;
+  std::map<std::string, double> by_name;
+  for (const json& e : report["morphometrics"]["measurements"]) {
+    std::string lower = e["name"];
+    for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    ++seen[lower];
+    by_name[e["name"]] = e["value"];
+  }
+  for (const auto& [name, n] : seen) EXPECT_EQ(n, 1) << name;
+  EXPECT_EQ(seen.count("maximum length"), 1u);
+  EXPECT_EQ(seen.count("midshaft circumference"), 1u);
+  std::map<std::string, double> paired;
+  for (const json& p : report["morphometrics"]["agreement"]["pairs"]) paired[p["measurement"]] = p["digital"];
+  ASSERT_EQ(paired.count("maximum length"), 1u);
+  EXPECT_EQ(paired["maximum length"], by_name["Maximum length"]);
+  ASSERT_EQ(paired.count("midshaft circumference"), 1u);
+  EXPECT_EQ(paired["midshaft circumference"], by_name["Midshaft circumference"]);
   // The reference file is an input: hashed in the report's provenance.
   bool listed = false;
   for (const json& in : report["provenance"]["inputs"]) listed = listed || in["path"] == "reference.csv";

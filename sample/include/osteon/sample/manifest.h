@@ -76,6 +76,15 @@ struct Manifest {
   /// A Goldman-layout CSV (morpho/reference_population.h) in which every catalog measurement is
   /// placed as a z-score and percentile of the subject's sex (both when unknown) and the bone's side.
   std::optional<ManifestFile> reference_population;
+  /// The sample's labels (landmarks, regions, lines; schema "osteon.labels/1", morpho/labels.h),
+  /// transferred onto the Poisson mesh and every level of detail for per-region statistics.
+  std::optional<ManifestFile> labels;
+  /// How the labels are placed on the reconstruction (key "labels_placement"):
+  /// "target_pose" (default): bone frame -> pass 1 by the Poisson mesh's own canonical pose, the
+  /// same placement for every level (labels anchored on a mesh in another frame, e.g. the true
+  /// mesh the scans were simulated from); "sample_frame": by the labels' world_from_bone (labels
+  /// anchored on a surface in pass 1's frame).
+  std::string labels_placement = "target_pose";
   /// The effective pipeline parameters: defaults, then the manifest's "parameters", then its
   /// "levels_of_detail".
   recon::ParameterSettings parameters;
