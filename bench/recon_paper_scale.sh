@@ -76,7 +76,7 @@ v = read_vertices(sys.argv[2])
 x, y, z = (v[c].astype(float) for c in "xyz")
 n = len(x)
 pick = [("distal", min(range(n), key=lambda i: (z[i], i))), ("proximal", max(range(n), key=lambda i: (z[i], -i))),
-        ("medial", min(range(n), key=lambda i: (x[i], i))), ("anterior", max(range(n), key=lambda i: (y[i], -i)))]
+        ("lateral", min(range(n), key=lambda i: (x[i], i))), ("anterior", max(range(n), key=lambda i: (y[i], -i)))]
 print("name,x,y,z")
 for name, i in pick:
     print("%s,%.17g,%.17g,%.17g" % (name, x[i], y[i], z[i]))
