@@ -1,3 +1,4 @@
+#include "detail/option_checks.h"
 #include "osteon/recon/coarse_align.h"
 
 #include <Eigen/Eigenvalues>
@@ -25,15 +26,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::string number(double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.6g", value);
-  return text;
-}
+using detail::number;
 
 void require(bool ok, const char* name, const char* range, double value) {
-  if (!ok)
-    throw InvalidInput(std::string("CoarseAlignOptions::") + name + " must be " + range + ", got " + number(value));
+  detail::require_option(ok, "CoarseAlignOptions", name, range, value);
 }
 
 void check_cloud(const PointCloud& cloud, const char* which) {

@@ -1,3 +1,4 @@
+#include "detail/option_checks.h"
 #include "osteon/recon/icp.h"
 
 #include <Eigen/Cholesky>
@@ -18,15 +19,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::string number(double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.6g", value);
-  return text;
-}
+using detail::number;
 
 void require(bool ok, const char* name, const char* range, double value) {
-  if (!ok)
-    throw InvalidInput(std::string("IcpOptions::") + name + " must be " + range + ", got " + number(value));
+  detail::require_option(ok, "IcpOptions", name, range, value);
 }
 
 using detail::IcpMatcher;

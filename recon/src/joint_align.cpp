@@ -1,5 +1,6 @@
 // Joint refinement of several passes' poses (joint_align.h): the Ceres bridge. Ceres stays in
 // this file (STYLE.md rule 2).
+#include "detail/option_checks.h"
 #include "osteon/recon/joint_align.h"
 
 #include <ceres/ceres.h>
@@ -25,15 +26,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::string number(double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.6g", value);
-  return text;
-}
+using detail::number;
 
 void require(bool ok, const char* name, const char* range, double value) {
-  if (!ok)
-    throw InvalidInput(std::string("JointAlignOptions::") + name + " must be " + range + ", got " + number(value));
+  detail::require_option(ok, "JointAlignOptions", name, range, value);
 }
 
 bool is_rigid(const Eigen::Isometry3d& T) {
