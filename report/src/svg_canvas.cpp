@@ -227,16 +227,40 @@ void Canvas::marker_px(double cx, double cy, int shape, const std::string& colou
   out_ += "<path class=\"point\" d=\"" + d + "\"" + paint + ">" + title + "</path>\n";
 }
 
-void Canvas::vertical_marker(double x, const std::string& label, int index) {
-  const double cx = px(x);
-  out_ += "<line class=\"marker\" x1=\"" + num(cx) + "\" y1=\"" + num(frame_.top) + "\" x2=\"" + num(cx) + "\" y2=\"" +
-          num(frame_.top + frame_.height) + "\" stroke=\"#009E73\" stroke-width=\"1.5\" stroke-dasharray=\"4 3\"/>\n";
-  if (!label.empty()) {
+void Canvas::vertical_markers(const std::vector<Marker>& markers) {
+  // Markers close in value (± tolerances around zero) would print their labels on top of each
+  // other: place them left to right, each in the first row where it clears the previous label.
+  struct Placed {
+    double cx, x0, x1;
+    const Marker* m;
+  };
+  std::vector<Placed> placed;
+  for (const Marker& m : markers) {
+    const double cx = px(m.value);
     // Labels sit right of the line, or left of it in the right quarter so they stay inside.
     const bool left = cx > frame_.left + 0.75 * frame_.width;
-    out_ += "<text x=\"" + num(left ? cx - 4 : cx + 4) + "\" y=\"" + num(frame_.top + 14 + 13 * (index % 3)) +
-            "\"" + (left ? " text-anchor=\"end\"" : "") + " font-size=\"11\" fill=\"#00704f\"" + kHalo + ">" +
-            xml_escape(label) + "</text>\n";
+    const double w = 6.2 * static_cast<double>(code_points(m.label));  // ~ average glyph width at 11 px
+    placed.push_back({cx, left ? cx - 4 - w : cx + 4, left ? cx - 4 : cx + 4 + w, &m});
+  }
+  std::stable_sort(placed.begin(), placed.end(), [](const Placed& a, const Placed& b) { return a.x0 < b.x0; });
+  std::array<double, kMarkerRows> row_end;
+  row_end.fill(-std::numeric_limits<double>::infinity());
+  for (const Placed& p : placed) {
+    int row = -1;
+    if (!p.m->label.empty()) {
+      for (int r = 0; r < kMarkerRows && row < 0; ++r)
+        if (p.x0 >= row_end[static_cast<std::size_t>(r)] + 3) row = r;
+    }
+    const std::string tip = row < 0 && !p.m->label.empty() ? "<title>" + xml_escape(p.m->label) + "</title>" : "";
+    out_ += "<line class=\"marker\" x1=\"" + num(p.cx) + "\" y1=\"" + num(frame_.top) + "\" x2=\"" + num(p.cx) +
+            "\" y2=\"" + num(frame_.top + frame_.height) +
+            "\" stroke=\"#009E73\" stroke-width=\"1.5\" stroke-dasharray=\"4 3\">" + tip + "</line>\n";
+    if (row < 0) continue;
+    row_end[static_cast<std::size_t>(row)] = p.x1;
+    const bool left = p.x1 <= p.cx;
+    out_ += "<text x=\"" + num(left ? p.cx - 4 : p.cx + 4) + "\" y=\"" + num(frame_.top + 14 + 13 * row) + "\"" +
+            (left ? " text-anchor=\"end\"" : "") + " font-size=\"11\" fill=\"#00704f\"" + kHalo + ">" +
+            xml_escape(p.m->label) + "</text>\n";
   }
 }
 

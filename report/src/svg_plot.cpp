@@ -169,7 +169,7 @@ std::string with_unit(double v, const std::string& unit, int significant = 4) {
 }
 
 void draw_markers(Canvas& canvas, const std::vector<Marker>& markers) {
-  for (std::size_t i = 0; i < markers.size(); ++i) canvas.vertical_marker(markers[i].value, markers[i].label, static_cast<int>(i));
+  canvas.vertical_markers(markers);
 }
 
 }  // namespace

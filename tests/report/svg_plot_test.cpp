@@ -101,6 +101,48 @@ TEST(SvgEscape, EscapesMarkupAndControlCharacters) {
   EXPECT_EQ(xml_escape("tab\tok"), "tab\tok");
 }
 
+TEST(SvgHistogram, CloseMarkerLabelsNeverOverlap) {
+  // ± tolerances around zero: eight markers within a few pixels of each other.
+  HistogramData h;
+  h.edges = {-0.5, -0.25, 0, 0.25, 0.5};
+  h.counts = {1, 3, 3, 1};
+  PlotOptions o;
+  o.x = axis("signed distance", "mm");
+  o.y = axis("count", "");
+  for (double t : {0.005, 0.01, 0.02, 0.05}) {
+    o.x_markers.push_back({-t, "-" + format_number(t, 3) + " mm"});
+    o.x_markers.push_back({t, "+" + format_number(t, 3) + " mm"});
+  }
+  const SvgChart c = histogram_svg(h, o);
+  const auto x = check_xml(c.svg);
+  ASSERT_TRUE(x.ok) << x.error << "\n" << c.svg;
+  ASSERT_EQ(x.with_class("marker").size(), o.x_markers.size());  // every line is drawn
+  // Label extents (same width estimate as the canvas) never intersect within a row.
+  struct Extent {
+    double y, x0, x1;
+  };
+  std::vector<Extent> labels;
+  std::set<std::string> shown;
+  for (const auto& e : x.named("text")) {
+    if (!e.attributes.count("fill") || e.attributes.at("fill") != "#00704f") continue;
+    const double w = 6.2 * static_cast<double>(e.text.size());
+    const double x0 = attr(e, "x");
+    const bool end = e.attributes.count("text-anchor") && e.attributes.at("text-anchor") == "end";
+    labels.push_back({attr(e, "y"), end ? x0 - w : x0, end ? x0 : x0 + w});
+    shown.insert(e.text);
+  }
+  EXPECT_GE(labels.size(), 4u);
+  for (std::size_t i = 0; i < labels.size(); ++i)
+    for (std::size_t j = i + 1; j < labels.size(); ++j)
+      if (labels[i].y == labels[j].y) {
+        EXPECT_TRUE(labels[i].x1 <= labels[j].x0 || labels[j].x1 <= labels[i].x0) << i << " overlaps " << j;
+      }
+  // A label with no room is kept as its line's tooltip, never lost.
+  std::set<std::string> tips;
+  for (const auto& e : x.named("title")) tips.insert(e.text);
+  for (const Marker& m : o.x_markers) EXPECT_TRUE(shown.count(m.label) || tips.count(m.label)) << m.label;
+}
+
 TEST(SvgHistogram, BarHeightsAreProportionalToCounts) {
   HistogramData h;
   h.edges = {0, 0.5, 1, 1.5, 2, 2.5};

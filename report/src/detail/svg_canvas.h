@@ -55,7 +55,11 @@ class Canvas {
   void polyline(const std::vector<std::pair<double, double>>& points, const std::string& colour, double width,
                 const std::string& dash);
   void marker(double x, double y, int shape, const std::string& colour, const std::string& tip);
-  void vertical_marker(double x, const std::string& label, int index);
+  /// Dashed vertical lines with their labels laid out in up to kMarkerRows rows so that no two
+  /// labels overlap; a label that fits in no row is left off the plot and kept as the line's
+  /// tooltip.
+  void vertical_markers(const std::vector<Marker>& markers);
+  static constexpr int kMarkerRows = 4;
   void line_label(double x, double y, const std::string& text, const std::string& colour, bool below);
   void legend(const std::vector<std::string>& names);
   void note(const std::string& text);
