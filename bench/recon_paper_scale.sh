@@ -42,54 +42,9 @@ work="$(mktemp -d "${TMPDIR:-/tmp}/osteon_recon_paper_scale.XXXXXX")"
 trap 'rm -rf "$work"' EXIT
 bone="$root/fixtures/bones/tibia_L_VHF.ply"
 
-# The vertex element of a binary little-endian PLY, as numpy records (our files and Open3D's).
-cat >"$work/ply.py" <<'PY'
-import numpy as np
-TYPES = {"char": "i1", "uchar": "u1", "int8": "i1", "uint8": "u1", "short": "<i2", "ushort": "<u2",
-         "int16": "<i2", "uint16": "<u2", "int": "<i4", "uint": "<u4", "int32": "<i4", "uint32": "<u4",
-         "float": "<f4", "float32": "<f4", "double": "<f8", "float64": "<f8"}
-def read_vertices(path):
-    with open(path, "rb") as f:
-        names, n, in_vertex = [], 0, False
-        assert f.readline().strip() == b"ply"
-        while True:
-            line = f.readline().decode().strip()
-            if line.startswith("format") and "binary_little_endian" not in line:
-                raise SystemExit(path + ": not binary little-endian")
-            if line.startswith("element"):
-                in_vertex = line.split()[1] == "vertex"
-                if in_vertex: n = int(line.split()[2])
-            elif line.startswith("property") and in_vertex:
-                parts = line.split()
-                names.append((parts[2], TYPES[parts[1]]))
-            elif line == "end_header":
-                break
-        return np.fromfile(f, dtype=np.dtype(names), count=n)
-PY
-
-# Landmarks on the true mesh (as fixtures/samples/tibia_demo/regenerate.sh), then per pass.
-cat >"$work/landmarks.py" <<'PY'
-import sys
-sys.path.insert(0, sys.argv[1])
-from ply import read_vertices
-v = read_vertices(sys.argv[2])
-x, y, z = (v[c].astype(float) for c in "xyz")
-n = len(x)
-pick = [("distal", min(range(n), key=lambda i: (z[i], i))), ("proximal", max(range(n), key=lambda i: (z[i], -i))),
-        ("lateral", min(range(n), key=lambda i: (x[i], i))), ("anterior", max(range(n), key=lambda i: (y[i], -i)))]
-print("name,x,y,z")
-for name, i in pick:
-    print("%s,%.17g,%.17g,%.17g" % (name, x[i], y[i], z[i]))
-PY
-cat >"$work/pass_landmarks.py" <<'PY'
-import json, sys
-truth = json.load(open(sys.argv[1]))
-for k, p in enumerate(truth["passes"]):
-    with open("%s/pass%d_landmarks.csv" % (sys.argv[2], k + 1), "w") as f:
-        f.write("name,x,y,z\n")
-        for l in p["landmarks"]:
-            f.write("%s,%.17g,%.17g,%.17g\n" % ((l["name"],) + tuple(l["position_mm"])))
-PY
+# Landmarks, pose errors and distance statistics against the truth: bench/recon_truth.py (shared
+# with small_bone_poses.sh).
+truth="$root/bench/recon_truth.py"
 
 cat >"$work/open3d_poisson.py" <<'PY'
 # Open3D's screened Poisson on one cloud with normals; prints one JSON object.
@@ -98,7 +53,7 @@ start = time.perf_counter()
 import numpy as np
 import open3d as o3d
 sys.path.insert(0, sys.argv[1])
-from ply import read_vertices
+from recon_truth import read_vertices
 depth, out, cloud = int(sys.argv[2]), sys.argv[3], sys.argv[4]
 t = time.perf_counter()
 v = read_vertices(cloud)
@@ -114,48 +69,15 @@ print(json.dumps({"points": len(pcd.points), "vertices": len(mesh.vertices), "fa
                   "timings_s": {"load": load, "solve": solve, "total": time.perf_counter() - start}}))
 PY
 
-cat >"$work/pose_error.py" <<'PY'
-# Pass 2's pose (poses.json) against the truth: first_from_pass2 = pass1_from_mesh * mesh_from_pass2.
-import json, sys
-import numpy as np
-truth = json.load(open(sys.argv[1]))
-poses = json.load(open(sys.argv[2]))
-T = [np.array(p["mesh_from_pass"]) for p in truth["passes"]]
-true = np.linalg.inv(T[0]) @ T[1]
-found = np.array(poses["passes"][1]["first_from_pass"])
-E = np.linalg.inv(true) @ found
-angle = np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1)))
-# Translation error where it matters: the largest displacement of the bone's own vertices.
-sys.path.insert(0, sys.argv[3])
-from ply import read_vertices
-v = read_vertices(sys.argv[4])
-X = np.stack([v["x"], v["y"], v["z"], np.ones(len(v))], 1).astype(np.float64)
-X2 = (np.linalg.inv(T[1]) @ X.T)                    # bone vertices in pass 2's frame
-moved = np.linalg.norm(((found - true) @ X2)[:3], axis=0)
-print(json.dumps({"rotation_error_deg": float(angle), "translation_error_mm": float(np.linalg.norm(E[:3, 3])),
-                  "max_vertex_displacement_mm": float(moved.max())}))
-PY
-
-cat >"$work/stats.py" <<'PY'
-# Distance statistics of a mesh's vertices (osteon distance --out).
-import json, sys
-import numpy as np
-sys.path.insert(0, sys.argv[1])
-from ply import read_vertices
-d = read_vertices(sys.argv[2])["distance"].astype(np.float64)
-print(json.dumps({"count": int(d.size), "mean_mm": float(d.mean()),
-                  "p99_mm": float(np.quantile(d, 0.99, method="hazen")), "max_mm": float(d.max())}))
-PY
-
 wall_s() { awk -F': ' '/Elapsed \(wall clock\)/ {n = split($2, p, ":"); s = 0; for (i = 1; i <= n; i++) s = s * 60 + p[i]; print s}' "$1"; }
 peak_mb() { awk -F': ' '/Maximum resident set size/ {printf "%.0f", $2 / 1024}' "$1"; }
 json() { "$python" -c "import json,sys; j=json.load(open(sys.argv[1])); print(eval(sys.argv[2], {}, {'j': j}))" "$1" "$2"; }
 
 echo "simulating two scan passes of the tibia at $spacing mm..." >&2
-"$python" "$work/landmarks.py" "$work" "$bone" >"$work/mesh_landmarks.csv"
+"$python" "$truth" landmarks "$bone" >"$work/mesh_landmarks.csv"
 "$osteon" scan-sim "$bone" --out "$work/sim" --passes 2 --spacing-mm "$spacing" --seed 1 \
   --landmarks "$work/mesh_landmarks.csv" >"$work/sim.txt"
-"$python" "$work/pass_landmarks.py" "$work/sim/truth.json" "$work/sim"
+"$python" "$truth" pass-landmarks "$work/sim/truth.json" "$work/sim"
 raw_points="$(json "$work/sim/truth.json" "sum(p['points'] for p in j['passes'])")"
 bone_points="$(json "$work/sim/truth.json" "sum(p['points_by_label']['bone'] for p in j['passes'])")"
 cat "$work/sim/pass1.ply" "$work/sim/pass2.ply" >/dev/null
@@ -167,11 +89,11 @@ echo "osteon recon (depth $depth, levels $lods)..." >&2
   --landmarks "$work/sim/pass1_landmarks.csv" --landmarks "$work/sim/pass2_landmarks.csv" \
   --depth "$depth" "${lod_flags[@]}" --out "$work/recon" --json --quiet >"$work/recon.json"
 echo "Open3D create_from_point_cloud_poisson on the same cloud..." >&2
-/usr/bin/time -v -o "$work/o3d.time" "$python" "$work/open3d_poisson.py" "$work" "$depth" "$work/o3d.ply" \
+/usr/bin/time -v -o "$work/o3d.time" "$python" "$work/open3d_poisson.py" "$root/bench" "$depth" "$work/o3d.ply" \
   "$work/recon/cloud.ply" >"$work/o3d.json"
 
 echo "accuracy against the true surface..." >&2
-"$python" "$work/pose_error.py" "$work/sim/truth.json" "$work/recon/poses.json" "$work" "$bone" >"$work/pose.json"
+"$python" "$truth" pose-error "$work/sim/truth.json" "$work/recon/poses.json" "$bone" >"$work/pose.json"
 meshes=(poisson)
 for l in $lods; do
   e="${l%%:*}"; d="${l##*:}"
@@ -181,11 +103,11 @@ to_mesh="$work/sim/truth.json#/passes/0/mesh_from_pass"
 for m in "${meshes[@]}"; do
   "$osteon" convert "$work/recon/$m.ply" "$work/$m.mesh.ply" --transform "$to_mesh" >/dev/null
   "$osteon" distance "$work/$m.mesh.ply" "$bone" --out "$work/$m.d.ply" >/dev/null
-  "$python" "$work/stats.py" "$work" "$work/$m.d.ply" >"$work/$m.stats.json"
+  "$python" "$truth" distance-stats "$work/$m.d.ply" >"$work/$m.stats.json"
 done
 "$osteon" convert "$work/o3d.ply" "$work/o3d.mesh.ply" --transform "$to_mesh" >/dev/null
 "$osteon" distance "$work/o3d.mesh.ply" "$bone" --out "$work/o3d.d.ply" >/dev/null
-"$python" "$work/stats.py" "$work" "$work/o3d.d.ply" >"$work/o3d.stats.json"
+"$python" "$truth" distance-stats "$work/o3d.d.ply" >"$work/o3d.stats.json"
 
 echo
 echo "osteon recon at paper scale: $raw_points raw points in 2 passes ($bone_points bone), spacing $spacing mm, depth $depth, $(nproc) cores"

@@ -86,8 +86,10 @@ IcpResult refine_icp(const PointCloud& moving, const PointCloud& fixed, const Ei
   IcpPairs pairs;
   bool steps_converged = false;
   bool failed = false;
-  // Recent iterates, newest last, to recognise a limit cycle (see below).
-  constexpr int kMaxCyclePeriod = 4;
+  // Recent iterates, newest last, to recognise a limit cycle (see below). Periods up to 8: a
+  // period-5 cycle of 2.4e-7 rad was seen on a 0.27 mm fibula pair (docs/recon.md, "Pose accuracy
+  // on the fixture bones"), which a window of 4 let run into max_iterations.
+  constexpr int kMaxCyclePeriod = 8;
   std::vector<Eigen::Isometry3d> recent{T};
   // The robust scale never grows from one iteration to the next: re-estimated freely, it is
   // coupled to the pose (the pose moves the median residual, the scale moves the weights and so
@@ -168,7 +170,7 @@ IcpResult refine_icp(const PointCloud& moving, const PointCloud& fixed, const Ei
     // A limit cycle: the correspondence set can flip between two (or a few) discrete states at a
     // gate, trim or nearest-point boundary, and the iterates then alternate forever with steps of
     // constant size (seen on Stanford's bun045 onto bun000: 1.8e-7 rad, period 2). When the pose
-    // comes back within the tolerances to where it was k = 2..4 steps ago, further steps cannot
+    // comes back within the tolerances to where it was k = 2..8 steps ago, further steps cannot
     // move it: the minimum is reached up to the cycle's amplitude, which is reported.
     recent.push_back(T);
     if (recent.size() > kMaxCyclePeriod + 1) recent.erase(recent.begin());

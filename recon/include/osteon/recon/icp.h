@@ -100,7 +100,7 @@ struct IcpResult {
   /// iterates settled into a limit cycle smaller than the tolerances, see cycle_period), and the
   /// final overlap and inlier count reach their minimums. False: see diagnostics.
   bool converged = false;
-  /// 0: the last step fell below the tolerances. k in 2..4: the pose came back, within the
+  /// 0: the last step fell below the tolerances. k in 2..8: the pose came back, within the
   /// tolerances, to where it was k steps before (the correspondences flip between k sets at a
   /// gate or trim boundary); the last iterate is kept, and history's last step
   /// sizes are the cycle's amplitude.
