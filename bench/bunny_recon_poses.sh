@@ -14,14 +14,16 @@
 #     with the cluster clean, or with seed 0, one coarse alignment is refused as ambiguous and the
 #     run stops there: docs/recon.md, "Joint refinement", bunny.)
 #  3. bun.conf: p_world = R(q)^T p + t for each scan (q = (qx, qy, qz, qw) as written, t in
-#     metres; docs/recon.md, "Coarse alignment", found R(q)^T, not R(q), to be the convention).
+#     metres; docs/recon.md, "Coarse alignment", found R(q)^T, not R(q), to be the convention;
+#     bench/bunny_conf.py reads it).
 #     The true first_from_pass[k] = W_0^-1 W_k, with W_k that map, expressed in mm.
 #  4. Prints one row per pass: its reference pass, the rotation error [deg] of the found pose
 #     against bun.conf's, the error at the pass's own centroid [mm] (the displacement that
 #     matters for the surface) and at the pass origin [mm], before (pairwise) and after the joint
 #     refinement; then the joint refinement's pair table (RMS and overlap before/after).
 # Environment: OUT=DIR keeps the recon outputs there (default: a temporary folder), EXTRA="..."
-# more osteon recon flags, JOINT=off skips the joint refinement.
+# more osteon recon flags, JOINT=off skips the joint refinement, STAGES="..." replaces
+# `--no-poisson` (e.g. STAGES="--depth 9 --lod 0.5:0.05" for the surface: bench/bunny_recon_surface.sh).
 set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -50,32 +52,19 @@ for s in "${scans[@]}"; do args+=(--scan "$data/$s.ply"); done
 joint=()
 if [[ "${JOINT:-on}" == off ]]; then joint=(--no-joint); fi
 # shellcheck disable=SC2086
-/usr/bin/time -v "$osteon" recon "${args[@]}" --unit m --no-clean --seed 1 --align-reference best --no-poisson "${joint[@]}" \
+/usr/bin/time -v "$osteon" recon "${args[@]}" --unit m --no-clean --seed 1 --align-reference best ${STAGES---no-poisson} "${joint[@]}" \
   --out "$out" --json ${EXTRA:-} >"$out.recon.json" 2>"$out.time.txt" || { tail -5 "$out.time.txt" >&2; exit 1; }
 wall="$(awk -F': ' '/Elapsed \(wall clock\)/ {print $2}' "$out.time.txt")"
 peak_kb="$(awk -F': ' '/Maximum resident set size/ {print $2}' "$out.time.txt")"
 echo "osteon recon: wall $wall, peak $((peak_kb / 1024)) MB"
 
-"$python" - "$data/bun.conf" "$out/poses.json" "$out.recon.json" "${scans[@]}" <<'PY'
+PYTHONPATH="$root/bench" PYTHONDONTWRITEBYTECODE=1 "$python" - "$data/bun.conf" "$out/poses.json" "$out.recon.json" "${scans[@]}" <<'PY'
 import json, math, sys
 import numpy as np
+from bunny_conf import world_from_scan  # bench/bunny_conf.py: p_world = R(q)^T p + t, mm
 
 conf_path, poses_path, recon_path, *scans = sys.argv[1:]
-world = {}
-for line in open(conf_path):
-    f = line.split()
-    if not f or f[0] != "bmesh":
-        continue
-    t = np.array([float(v) for v in f[2:5]]) * 1000.0
-    q = np.array([float(v) for v in f[5:9]])
-    qx, qy, qz, qw = q / np.linalg.norm(q)  # bun.conf's quaternions are unit only to ~1e-6
-    R = np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)],
-                  [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)],
-                  [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)]])
-    W = np.eye(4)
-    W[:3, :3] = R.T  # bun.conf applies R(q)^T (docs/recon.md)
-    W[:3, 3] = t
-    world[f[1].replace(".ply", "")] = W
+world = world_from_scan(conf_path)
 poses = json.load(open(poses_path))["passes"]
 recon = json.load(open(recon_path))
 W0inv = np.linalg.inv(world[scans[0]])
