@@ -1130,9 +1130,13 @@ CollectionTable collection_table(const std::vector<std::string>& texts, const st
                        std::to_string(names.size()) + " names");
   }
   if (texts.empty()) throw InvalidInput("report::collection_table: no reports");
-  std::vector<Column> columns = {{"name", false},   {"sample", false}, {"subject", false}, {"bone", false},
-                                 {"side", false},   {"status", false}, {"finest level", false},
-                                 {"mean error [mm]", true}, {"P95 error [mm]", true}, {"max error [mm]", true}};
+  std::vector<Column> columns = {{"name", false},          {"sample", false},
+                                 {"subject", false},       {"age at death [years]", true},
+                                 {"sex", false},           {"origin", false},
+                                 {"bone", false},          {"side", false},
+                                 {"status", false},        {"finest level", false},
+                                 {"mean error [mm]", true}, {"P95 error [mm]", true},
+                                 {"max error [mm]", true}};
   std::vector<SampleValues> samples;
   std::set<double> radii;
   std::vector<std::string> measurement_columns;
@@ -1144,6 +1148,9 @@ CollectionTable collection_table(const std::vector<std::string>& texts, const st
     v.text["name"] = names[i];
     v.text["sample"] = sample["id"].str().value_or("");
     v.text["subject"] = sample["subject"]["id"].str().value_or("");
+    if (auto age = sample["subject"]["age_at_death"].num()) v.number["age at death [years]"] = *age;
+    v.text["sex"] = sample["subject"]["sex"].str().value_or("");
+    v.text["origin"] = sample["subject"]["origin"].str().value_or("");
     v.text["bone"] = sample["bone"]["name"].str().value_or("");
     v.text["side"] = sample["bone"]["side"].str().value_or("");
     const std::string status = root["status"].str().value_or("");
@@ -1279,14 +1286,19 @@ std::string collection_csv(const std::vector<std::string>& texts, const std::vec
 
 std::string collection_page_html(const std::vector<std::string>& texts, const std::vector<std::string>& names) {
   const CollectionTable t = collection_table(texts, names);
+  const auto column = [&t](const char* name) {
+    return static_cast<std::size_t>(std::find(t.header.begin(), t.header.end(), name) - t.header.begin());
+  };
+  const std::size_t status = column("status"), mean_error = column("mean error [mm]");
   std::size_t n_failed = 0;
-  for (const auto& r : t.rows) n_failed += r[5].rfind("failed", 0) == 0 ? 1 : 0;
+  for (const auto& r : t.rows) n_failed += r[status].rfind("failed", 0) == 0 ? 1 : 0;
   HtmlPage page("osteon collection report: " + std::to_string(t.rows.size()) + " sample" + (t.rows.size() == 1 ? "" : "s"),
                 n_failed == 0 ? "every run completed" : std::to_string(n_failed) + " failed run(s)");
   page.section("Samples");
   if (n_failed > 0) page.status(Status::Fail, std::to_string(n_failed) + " of " + std::to_string(t.rows.size()) +
                                                   " runs failed; their missing values are left out of the summary.");
-  page.paragraph("One row per report.json. Errors are the finest level's scan-to-surface |distance| "
+  page.paragraph("One row per report.json. Subject, age at death, sex and origin are the manifest's subject "
+                 "(sample.subject; empty when not recorded). Errors are the finest level's scan-to-surface |distance| "
                  "(levels[].scan_to_surface_mm), coverage the share of that level's surface within the radius of a "
                  "scan point, the unsupported share that of the Poisson mesh; volume and area of the finest level.");
   Table rows;
@@ -1316,7 +1328,7 @@ std::string collection_page_html(const std::vector<std::string>& texts, const st
   std::vector<Series> series = {{"mean", {}, {}}, {"P95", {}, {}}, {"max", {}, {}}};
   for (std::size_t i = 0; i < t.rows.size(); ++i) {
     for (std::size_t k = 0; k < 3; ++k) {
-      const std::string& cell = t.rows[i][7 + k];
+      const std::string& cell = t.rows[i][mean_error + k];
       series[k].x.push_back(static_cast<double>(i + 1));
       series[k].y.push_back(cell.empty() ? std::nan("") : std::stod(cell));
       series[k].lines = false;

@@ -1063,87 +1063,103 @@ void Runner::checks() {
 }
 
 void Runner::write_tables() {
+  // Every row of every table belongs to this sample: the sample and its subject close each row,
+  // so that the tables of many runs, concatenated, can be grouped by subject (empty = not recorded).
+  const std::vector<ojson> who = {m_.id, m_.subject.id ? ojson(*m_.subject.id) : ojson(nullptr),
+                                  m_.subject.age_at_death ? ojson(*m_.subject.age_at_death) : ojson(nullptr),
+                                  m_.subject.sex ? ojson(*m_.subject.sex) : ojson(nullptr),
+                                  m_.subject.origin ? ojson(*m_.subject.origin) : ojson(nullptr)};
+  const auto header_row = [](std::vector<ojson> cells) {
+    for (const char* c : {"sample_id", "subject_id", "age_at_death", "sex", "origin"}) cells.emplace_back(c);
+    return csv_row(cells);
+  };
+  const auto sample_row = [&who](std::vector<ojson> cells) {
+    cells.insert(cells.end(), who.begin(), who.end());
+    return csv_row(cells);
+  };
   // levels.csv
-  std::string s = csv_row({"name",
-                           "file",
-                           "file_bytes",
-                           "target_edge_mm",
-                           "distance_error_mm",
-                           "vertices",
-                           "triangles",
-                           "closed",
-                           "manifold",
-                           "edge_mean_mm",
-                           "edge_min_mm",
-                           "edge_max_mm",
-                           "min_angle_deg",
-                           "slivers",
-                           "area_mm2",
-                           "volume_mm3",
-                           "area_change",
-                           "volume_change",
-                           "deviation_mean_mm",
-                           "deviation_p95_mm",
-                           "deviation_max_mm",
-                           "scan_to_surface_mean_mm",
-                           "scan_to_surface_rms_mm",
-                           "scan_to_surface_p95_mm",
-                           "scan_to_surface_max_mm",
-                           "scan_to_surface_mean_signed_mm",
-                           "surface_to_scan_mean_mm",
-                           "surface_to_scan_p95_mm",
-                           "coverage_radius_mm",
-                           "coverage_share"});
+  std::string s = header_row({"name",
+                              "file",
+                              "file_bytes",
+                              "target_edge_mm",
+                              "distance_error_mm",
+                              "vertices",
+                              "triangles",
+                              "closed",
+                              "manifold",
+                              "edge_mean_mm",
+                              "edge_min_mm",
+                              "edge_max_mm",
+                              "min_angle_deg",
+                              "slivers",
+                              "area_mm2",
+                              "volume_mm3",
+                              "area_change",
+                              "volume_change",
+                              "deviation_mean_mm",
+                              "deviation_p95_mm",
+                              "deviation_max_mm",
+                              "scan_to_surface_mean_mm",
+                              "scan_to_surface_rms_mm",
+                              "scan_to_surface_p95_mm",
+                              "scan_to_surface_max_mm",
+                              "scan_to_surface_mean_signed_mm",
+                              "surface_to_scan_mean_mm",
+                              "surface_to_scan_p95_mm",
+                              "coverage_radius_mm",
+                              "coverage_share"});
   for (const ojson& l : levels_json_) {
     const auto g = [&](std::vector<std::string> p) { return get_or_null(l, p); };
-    s += csv_row({l["name"],
-                  l["file"],
-                  l["file_bytes"],
-                  g({"target_edge_mm"}),
-                  g({"distance_error_mm"}),
-                  l["vertices"],
-                  l["triangles"],
-                  l["closed"],
-                  l["manifold"],
-                  g({"edge_length_mm", "mean"}),
-                  g({"edge_length_mm", "min"}),
-                  g({"edge_length_mm", "max"}),
-                  g({"min_angle_deg"}),
-                  l["slivers"],
-                  g({"area_mm2"}),
-                  g({"volume_mm3"}),
-                  g({"area_change"}),
-                  g({"volume_change"}),
-                  g({"deviation_from_full_mm", "mean"}),
-                  g({"deviation_from_full_mm", "p95"}),
-                  g({"deviation_from_full_mm", "max"}),
-                  g({"scan_to_surface_mm", "mean"}),
-                  g({"scan_to_surface_mm", "rms"}),
-                  g({"scan_to_surface_mm", "p95"}),
-                  g({"scan_to_surface_mm", "max"}),
-                  g({"scan_to_surface_mm", "mean_signed"}),
-                  g({"surface_to_scan_mm", "mean"}),
-                  g({"surface_to_scan_mm", "p95"}),
-                  l["coverage"].empty() ? ojson(nullptr) : l["coverage"][0]["radius_mm"],
-                  l["coverage"].empty() ? ojson(nullptr) : l["coverage"][0]["share"]});
+    s += sample_row({l["name"],
+                     l["file"],
+                     l["file_bytes"],
+                     g({"target_edge_mm"}),
+                     g({"distance_error_mm"}),
+                     l["vertices"],
+                     l["triangles"],
+                     l["closed"],
+                     l["manifold"],
+                     g({"edge_length_mm", "mean"}),
+                     g({"edge_length_mm", "min"}),
+                     g({"edge_length_mm", "max"}),
+                     g({"min_angle_deg"}),
+                     l["slivers"],
+                     g({"area_mm2"}),
+                     g({"volume_mm3"}),
+                     g({"area_change"}),
+                     g({"volume_change"}),
+                     g({"deviation_from_full_mm", "mean"}),
+                     g({"deviation_from_full_mm", "p95"}),
+                     g({"deviation_from_full_mm", "max"}),
+                     g({"scan_to_surface_mm", "mean"}),
+                     g({"scan_to_surface_mm", "rms"}),
+                     g({"scan_to_surface_mm", "p95"}),
+                     g({"scan_to_surface_mm", "max"}),
+                     g({"scan_to_surface_mm", "mean_signed"}),
+                     g({"surface_to_scan_mm", "mean"}),
+                     g({"surface_to_scan_mm", "p95"}),
+                     l["coverage"].empty() ? ojson(nullptr) : l["coverage"][0]["radius_mm"],
+                     l["coverage"].empty() ? ojson(nullptr) : l["coverage"][0]["share"]});
   }
   write_text("levels_csv", "levels.csv", s);
   if (labels_) {
     // regions.csv: one row per level and region, then per level the surface without the damaged
     // regions (region "(excluding damaged)") and the whole surface ("(all)").
-    s = csv_row({"level", "region", "parent", "damaged", "area_mm2", "area_change", "faces", "faces_area_mm2",
-                 "scan_points", "scan_to_surface_mean_mm", "scan_to_surface_rms_mm", "scan_to_surface_p95_mm",
-                 "scan_to_surface_max_mm", "scan_to_surface_mean_signed_mm", "surface_to_scan_mean_mm",
-                 "surface_to_scan_p95_mm", "surface_to_scan_max_mm", "coverage_radius_mm", "coverage_share"});
+    s = header_row({"level", "region", "parent", "damaged", "area_mm2", "area_change", "faces",
+                    "faces_area_mm2", "scan_points", "scan_to_surface_mean_mm", "scan_to_surface_rms_mm",
+                    "scan_to_surface_p95_mm", "scan_to_surface_max_mm", "scan_to_surface_mean_signed_mm",
+                    "surface_to_scan_mean_mm", "surface_to_scan_p95_mm", "surface_to_scan_max_mm",
+                    "coverage_radius_mm", "coverage_share"});
     const auto row = [&](const ojson& level, const ojson& name, const ojson& r, const ojson& area, const ojson& faces,
                          const ojson& faces_area, const ojson& points, const ojson& s2s, const ojson& sts,
                          const ojson& cov) {
       const auto g = [&](const ojson& stats, const char* key) { return get_or_null(stats, {key}); };
-      return csv_row({level["name"], name, get_or_null(r, {"parent"}), get_or_null(r, {"damaged"}), area,
-                      get_or_null(r, {"area_change"}), faces, faces_area, points, g(s2s, "mean"), g(s2s, "rms"),
-                      g(s2s, "p95"), g(s2s, "max"), g(s2s, "mean_signed"), g(sts, "mean"), g(sts, "p95"),
-                      g(sts, "max"), cov.is_array() && !cov.empty() ? cov[0]["radius_mm"] : ojson(nullptr),
-                      cov.is_array() && !cov.empty() ? cov[0]["share"] : ojson(nullptr)});
+      return sample_row({level["name"], name, get_or_null(r, {"parent"}), get_or_null(r, {"damaged"}), area,
+                         get_or_null(r, {"area_change"}), faces, faces_area, points, g(s2s, "mean"),
+                         g(s2s, "rms"), g(s2s, "p95"), g(s2s, "max"), g(s2s, "mean_signed"), g(sts, "mean"),
+                         g(sts, "p95"), g(sts, "max"),
+                         cov.is_array() && !cov.empty() ? cov[0]["radius_mm"] : ojson(nullptr),
+                         cov.is_array() && !cov.empty() ? cov[0]["share"] : ojson(nullptr)});
     };
     for (const ojson& l : levels_json_) {
       if (!l.contains("regions")) continue;
@@ -1164,30 +1180,31 @@ void Runner::write_tables() {
     write_text("regions_csv", "regions.csv", s);
   }
   // cleaning.csv
-  s = csv_row({"pass", "file", "points_in", "points_kept", "crop", "slab", "plasticine", "other"});
+  s = header_row({"pass", "file", "points_in", "points_kept", "crop", "slab", "plasticine", "other"});
   for (const ojson& c : report_["cleaning"])
-    s += csv_row({c["pass"], c["file"], c["points_in"], c["points_kept"], c["removed"]["crop"],
-                  c["removed"]["slab"], c["removed"]["plasticine"], c["removed"]["other"]});
+    s += sample_row({c["pass"], c["file"], c["points_in"], c["points_kept"], c["removed"]["crop"],
+                     c["removed"]["slab"], c["removed"]["plasticine"], c["removed"]["other"]});
   write_text("cleaning_csv", "cleaning.csv", s);
   // alignment.csv
-  s = csv_row({"pass", "file", "method", "rms_mm", "overlap", "landmark_rms_mm", "iterations", "converged",
-               "rotation_deg", "tx_mm", "ty_mm", "tz_mm"});
+  s = header_row({"pass", "file", "method", "rms_mm", "overlap", "landmark_rms_mm", "iterations", "converged",
+                  "rotation_deg", "tx_mm", "ty_mm", "tz_mm"});
   for (const ojson& a : report_["alignment"]) {
-    s += csv_row({a["pass"], a["file"], a["method"], get_or_null(a, {"rms_mm"}), get_or_null(a, {"overlap"}),
-                  get_or_null(a, {"landmark_rms_mm"}), get_or_null(a, {"iterations"}), a["converged"],
-                  a["rotation_deg"], a["transform"][0][3], a["transform"][1][3], a["transform"][2][3]});
+    s += sample_row({a["pass"], a["file"], a["method"], get_or_null(a, {"rms_mm"}),
+                     get_or_null(a, {"overlap"}), get_or_null(a, {"landmark_rms_mm"}),
+                     get_or_null(a, {"iterations"}), a["converged"], a["rotation_deg"], a["transform"][0][3],
+                     a["transform"][1][3], a["transform"][2][3]});
   }
   write_text("alignment_csv", "alignment.csv", s);
   // measurements.csv
-  s = csv_row({"name", "value", "unit", "method", "id"});
+  s = header_row({"name", "value", "unit", "method", "id"});
   for (const ojson& e : morpho_["measurements"])
-    s += csv_row({e["name"], e["value"], e["unit"], e["method"], get_or_null(e, {"id"})});
+    s += sample_row({e["name"], e["value"], e["unit"], e["method"], get_or_null(e, {"id"})});
   write_text("measurements_csv", "measurements.csv", s);
   if (morpho_.contains("agreement")) {
-    s = csv_row({"measurement", "digital", "caliper", "difference"});
+    s = header_row({"measurement", "digital", "caliper", "difference"});
     for (const ojson& p : morpho_["agreement"]["pairs"])
-      s += csv_row({p["measurement"], p["digital"], p["caliper"],
-                    p["digital"].get<double>() - p["caliper"].get<double>()});
+      s += sample_row({p["measurement"], p["digital"], p["caliper"],
+                       p["digital"].get<double>() - p["caliper"].get<double>()});
     write_text("agreement_csv", "agreement.csv", s);
   }
 }

@@ -67,6 +67,9 @@ TEST(CliReport, CollectWritesTheTableAndThePage) {
   const std::string csv = read_file(dir.file("all/collection.csv"));
   EXPECT_EQ(occurrences(csv, "\n"), 1u + 2u + 5u);
   EXPECT_NE(csv.find(dir.file("b/report.json") + ",VHF-tibia-L-failed"), std::string::npos);
+  // The subject's metadata in the collection table (header and each row).
+  EXPECT_EQ(csv.rfind("name,sample,subject,age at death [years],sex,origin,bone,side,status,", 0), 0u) << csv;
+  EXPECT_NE(csv.find(dir.file("a/report.json") + ",VHF-tibia-L-demo,VHF,59,F,USA,tibia,L,ok,"), std::string::npos) << csv;
 }
 
 TEST(CliReport, ErrorsNameTheFile) {

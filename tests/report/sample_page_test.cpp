@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <regex>
 #include <sstream>
@@ -265,8 +266,12 @@ TEST(SamplePage, FollowsTheFinestLevelAndColourRangeThatReportJsonNames) {
   EXPECT_NE(html.find("Mesh: error_map.ply (level poisson)"), std::string::npos);
   EXPECT_NE(html.find("<strong>Warning:</strong> pass 2 has few points [recon.few_points]"), std::string::npos);
   const auto rows = collection_table({j.dump()}, {"x/report.json"});
-  EXPECT_EQ(rows.rows[0][6], "poisson");
-  EXPECT_EQ(std::stod(rows.rows[0][7]), mean);
+  const auto at = [&rows](const std::string& name) {
+    return static_cast<std::size_t>(std::find(rows.header.begin(), rows.header.end(), name) - rows.header.begin());
+  };
+  ASSERT_LT(at("mean error [mm]"), rows.header.size());
+  EXPECT_EQ(rows.rows[0][at("finest level")], "poisson");
+  EXPECT_EQ(std::stod(rows.rows[0][at("mean error [mm]")]), mean);
 }
 
 TEST(BlandAltman, ReportStatsAgreeWithTheAgreementModule) {
@@ -361,6 +366,7 @@ TEST(Collection, CsvRowsAndSummaryMatchAHandComputation) {
   // Three samples: the fixture, a copy with other numbers, and the failed run.
   nlohmann::json b = ok_json();
   b["sample"]["id"] = "VHM-tibia-R";
+  b["sample"].erase("subject");  // not recorded: empty cells, never "null" or 0
   b["levels"][1]["scan_to_surface_mm"]["mean"] = 0.041;
   b["levels"][1]["volume_mm3"] = 300000.5;
   b["morphometrics"]["measurements"][0]["value"] = 390.5;
@@ -378,6 +384,21 @@ TEST(Collection, CsvRowsAndSummaryMatchAHandComputation) {
   EXPECT_EQ(rows[3][mean_col], "");  // the failed run has no levels
   EXPECT_EQ(rows[3][column(h, "status")], "failed (poisson)");
   EXPECT_EQ(rows[2][column(h, "sample")], "VHM-tibia-R");
+  // The subject's metadata, right after its id, in a stable order.
+  const std::vector<std::string> first = {"name", "sample", "subject", "age at death [years]", "sex", "origin",
+                                          "bone", "side", "status"};
+  EXPECT_EQ(std::vector<std::string>(h.begin(), h.begin() + 9), first);
+  for (const std::size_t r : {1, 3}) {
+    EXPECT_EQ(rows[r][column(h, "subject")], "VHF");
+    EXPECT_EQ(rows[r][column(h, "age at death [years]")], "59");
+    EXPECT_EQ(rows[r][column(h, "sex")], "F");
+    EXPECT_EQ(rows[r][column(h, "origin")], "USA");
+  }
+  for (const char* c : {"subject", "age at death [years]", "sex", "origin"}) EXPECT_EQ(rows[2][column(h, c)], "") << c;
+  // Age is numeric: its summary is over the two samples that record it.
+  EXPECT_EQ(rows[4][column(h, "age at death [years]")], "2");
+  EXPECT_EQ(rows[5][column(h, "age at death [years]")], "59");
+  EXPECT_EQ(rows[4][column(h, "sex")], "");
   // Summary rows: n, mean, SD (n − 1), min, max over the samples with a value.
   EXPECT_EQ(rows[4][0], "n");
   EXPECT_EQ(rows[4][mean_col], "2");
@@ -402,6 +423,10 @@ TEST(Collection, CsvRowsAndSummaryMatchAHandComputation) {
   const std::string html = collection_page_html(texts, names);
   EXPECT_NE(html.find("osteon collection report: 3 samples"), std::string::npos);
   EXPECT_NE(html.find("1 of 3 runs failed"), std::string::npos);
+  EXPECT_NE(html.find(R"(<th scope="col" class="num">age at death [years]</th><th scope="col">sex</th>)"
+                      R"(<th scope="col">origin</th>)"),
+            std::string::npos);
+  EXPECT_NE(html.find("<td>F</td><td>USA</td>"), std::string::npos);
   EXPECT_NE(html.find("<td class=\"num\">" + format_number((m1 + m2) / 2, 4) + "</td>"), std::string::npos);
   expect_self_contained(html);
   for (const std::string& svg : svgs_of(html)) EXPECT_TRUE(test::check_xml(svg).ok);

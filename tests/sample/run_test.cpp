@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <map>
@@ -138,7 +139,8 @@ Scene& scene() {
     s->manifest = {
         {"schema", "osteon.sample/1"},
         {"id", "ellipsoid-20-13-10"},
-        {"subject", {{"id", "analytic"}}},
+        // Every subject key, an origin that needs CSV quoting and an age that is not whole.
+        {"subject", {{"id", "analytic"}, {"age_at_death", 63.5}, {"sex", "M"}, {"origin", "Cape Town, \"Western\" Cape"}}},
         {"bone", {{"name", "ellipsoid"}, {"side", "L"}}},
         {"scans", {"pass1.ply", "pass2.ply", "pass3.ply"}},
         {"initial_poses", poses},
@@ -345,6 +347,32 @@ TEST(SampleRun, CsvTablesHoldTheNumbersOfReportJson) {
             s.report["morphometrics"]["agreement"]["pairs"][0]["digital"].get<double>());
 }
 
+// Every table ends with the sample and its subject, on every row, so that the tables of many
+// runs can be concatenated and grouped by subject.
+TEST(SampleRun, EveryCsvRowCarriesTheSampleAndItsSubject) {
+  const Scene& s = scene();
+  ASSERT_EQ(s.run.status, "ok") << s.run.error;
+  const std::vector<std::string> tail = {"sample_id", "subject_id", "age_at_death", "sex", "origin"};
+  const std::vector<std::string> who = {"ellipsoid-20-13-10", "analytic", "63.5", "M", "Cape Town, \"Western\" Cape"};
+  for (const char* file :
+       {"levels.csv", "regions.csv", "cleaning.csv", "alignment.csv", "measurements.csv", "agreement.csv"}) {
+    const auto rows = read_csv(s.dir.file(std::string("out/") + file));
+    ASSERT_GE(rows.size(), 2u) << file;
+    const std::size_t n = rows[0].size();
+    ASSERT_GT(n, tail.size()) << file;
+    EXPECT_EQ(std::vector<std::string>(rows[0].end() - 5, rows[0].end()), tail) << file;
+    for (std::size_t r = 1; r < rows.size(); ++r) {
+      ASSERT_EQ(rows[r].size(), n) << file << " row " << r;
+      EXPECT_EQ(std::vector<std::string>(rows[r].end() - 5, rows[r].end()), who) << file << " row " << r;
+    }
+  }
+  // The columns before them keep their places (the first of levels.csv and measurements.csv).
+  EXPECT_EQ(read_csv(s.dir.file("out/levels.csv"))[0][0], "name");
+  EXPECT_EQ(read_csv(s.dir.file("out/measurements.csv"))[0],
+            (std::vector<std::string>{"name", "value", "unit", "method", "id", "sample_id", "subject_id",
+                                      "age_at_death", "sex", "origin"}));
+}
+
 // Per-region numbers against a recomputation from the files the run wrote: the labels
 // transferred again onto each level, the scan points whose closest face is in the region
 // (metrics::point_to_surface with a face mask) and the region's samples (surface_to_scan with a
@@ -526,6 +554,7 @@ TEST(SampleRun, CatalogMeasurementsArePlacedInTheReferencePopulation) {
   json m = s.manifest;
   m["bone"]["name"] = "tibia";
   m["reference_population"] = "reference.csv";
+  m.erase("subject");  // no subject: the reference group is both sexes, the CSV subject fields empty
   test::write_text(s.dir.file("referenced.json"), m.dump());
   RunOptions ro;
   ro.out_dir = s.dir.file("referenced");
@@ -574,6 +603,34 @@ TEST(SampleRun, CatalogMeasurementsArePlacedInTheReferencePopulation) {
   bool listed = false;
   for (const json& in : report["provenance"]["inputs"]) listed = listed || in["path"] == "reference.csv";
   EXPECT_TRUE(listed);
+  // Without a subject the CSV subject fields are empty: not "null", not 0.
+  const std::string measurements = read_file(s.dir.file("referenced/measurements.csv"));
+  EXPECT_EQ(measurements.find("null"), std::string::npos) << measurements;
+  for (const auto& row : read_csv(s.dir.file("referenced/measurements.csv"))) {
+    if (row[0] == "name") continue;
+    EXPECT_EQ(std::vector<std::string>(row.end() - 5, row.end()),
+              (std::vector<std::string>{"ellipsoid-20-13-10", "", "", "", ""}));
+  }
+  // The collection of the two runs: the subject's metadata, or nothing where none is recorded.
+  const std::vector<std::string> texts = {read_file(s.dir.file("out/report.json")),
+                                          read_file(s.dir.file("referenced/report.json"))};
+  const report::CollectionTable t = report::collection_table(texts, {"out/report.json", "referenced/report.json"});
+  const auto cell = [&t](std::size_t row, const std::string& column) {
+    const auto at = std::find(t.header.begin(), t.header.end(), column);
+    EXPECT_NE(at, t.header.end()) << column;
+    return at == t.header.end() ? std::string("?") : t.rows[row][static_cast<std::size_t>(at - t.header.begin())];
+  };
+  EXPECT_EQ(cell(0, "subject"), "analytic");
+  EXPECT_EQ(cell(0, "age at death [years]"), "63.5");
+  EXPECT_EQ(cell(0, "sex"), "M");
+  EXPECT_EQ(cell(0, "origin"), "Cape Town, \"Western\" Cape");
+  for (const char* c : {"subject", "age at death [years]", "sex", "origin"}) EXPECT_EQ(cell(1, c), "") << c;
+  const std::string csv = report::collection_csv(texts, {"out/report.json", "referenced/report.json"});
+  EXPECT_NE(csv.find(",analytic,63.5,M,\"Cape Town, \"\"Western\"\" Cape\",ellipsoid,L,ok,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("referenced/report.json,ellipsoid-20-13-10,,,,,tibia,L,ok,"), std::string::npos) << csv;
+  const std::string page = report::collection_page_html(texts, {"out/report.json", "referenced/report.json"});
+  EXPECT_NE(page.find("Cape Town"), std::string::npos);
+  EXPECT_NE(page.find(">age at death [years]<"), std::string::npos);
   std::vector<std::string> bad;
   const json schema = read_json(std::string(OSTEON_FIXTURES_DIR) + "/../docs/report.schema.json");
   check_declared(report, schema, schema, "", bad);

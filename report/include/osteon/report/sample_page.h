@@ -52,10 +52,11 @@ void write_sample_page(const std::string& report_json_path, const std::string& e
 /// The collection report: one row per sample, summary statistics across the set.
 ///
 /// `report_json_texts[i]` is the report.json of sample i, `names[i]` its name in the tables and
-/// in error messages (e.g. "out/VHF-tibia/report.json"). Columns: name, sample id, subject, bone,
-/// side, status, the finest level's scan-to-surface mean / P95 / max [mm], coverage at each
-/// radius found in any sample [share], unsupported-surface share, the finest level's volume
-/// [mm³] and area [mm²], and every measurement (by name and unit, in order of first appearance).
+/// in error messages (e.g. "out/VHF-tibia/report.json"). Columns: name, sample id, subject (id),
+/// age at death [years], sex, origin (empty when not recorded), bone, side, status, the finest
+/// level's scan-to-surface mean / P95 / max [mm], coverage at each radius found in any sample
+/// [share], unsupported-surface share, the finest level's volume [mm³] and area [mm²], and every
+/// measurement (by name and unit, in order of first appearance).
 /// A value a sample lacks (a failed run) is empty. Summary rows per numeric column: n (samples
 /// with a value), mean, SD (n − 1; empty for n < 2), min, max.
 struct CollectionTable {
