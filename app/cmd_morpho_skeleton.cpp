@@ -1,6 +1,7 @@
-// osteon morpho skeleton SCENE.json --out skeleton.obj [--table transforms.csv|.json] [--json]:
+// osteon morpho skeleton SCENE.json --out skeleton.obj|skeleton.ply [--table transforms.csv|.json] [--json]:
 // a subject's bones placed in the ground-plane frame from their recorded poses, written as one
-// OBJ with one object per bone, plus the per-bone 4x4 transforms (docs/morpho.md, "Skeleton scene").
+// OBJ with one object per bone or one PLY with a per-face bone index, plus the per-bone 4x4
+// transforms (docs/morpho.md, "Skeleton scene").
 #include "cli.h"
 
 #include "osteon/core/atomic_file.h"
@@ -69,9 +70,10 @@ nlohmann::ordered_json bones_json(const morpho::SkeletonResult& r) {
 const char* kFrame = "ground: mm, ground plane z = 0, z up, x to the subject's left, y posterior";
 
 void run_skeleton(const SkeletonCliOptions& options) {
-  if (!ends_with(options.out, ".obj")) {
-    throw InvalidInput("--out '" + options.out + "': the skeleton scene is written as Wavefront OBJ (one object per "
-                       "bone); give a .obj path");
+  const bool ply = ends_with(options.out, ".ply");
+  if (!ply && !ends_with(options.out, ".obj")) {
+    throw InvalidInput("--out '" + options.out + "': unknown extension; the skeleton scene is written as Wavefront OBJ "
+                       "(.obj, one object per bone) or binary PLY (.ply, face property bone); give a .obj or .ply path");
   }
   if (!options.table.empty() && !ends_with(options.table, ".csv") && !ends_with(options.table, ".json")) {
     throw InvalidInput("--table '" + options.table + "': give a .csv or .json path");
@@ -91,7 +93,11 @@ void run_skeleton(const SkeletonCliOptions& options) {
     }
   }
   const morpho::SkeletonResult result = morpho::assemble_skeleton(scene);
-  morpho::write_skeleton_obj(options.out, result);
+  if (ply) {
+    morpho::write_skeleton_ply(options.out, result);
+  } else {
+    morpho::write_skeleton_obj(options.out, result);
+  }
   if (!options.table.empty()) {
     if (ends_with(options.table, ".json")) {
       nlohmann::ordered_json t;
@@ -137,8 +143,8 @@ void run_skeleton(const SkeletonCliOptions& options) {
               << fixed(origin.y(), 2) << " " << fixed(origin.z(), 2) << " mm\n";
   }
   std::cout << "  lowest point z = " << fixed(result.min_z_mm, 3) << " mm\n";
-  std::cout << "wrote " << options.out << " (" << result.bones.size() << " objects, " << vertices << " vertices, " << faces
-            << " faces)";
+  std::cout << "wrote " << options.out << " (" << result.bones.size() << (ply ? " bones" : " objects") << ", " << vertices
+            << " vertices, " << faces << " faces)";
   if (!options.table.empty()) std::cout << " and " << options.table;
   std::cout << "\n";
 }
@@ -148,12 +154,13 @@ void run_skeleton(const SkeletonCliOptions& options) {
 void add_morpho_skeleton(CLI::App& app) {
   auto options = std::make_shared<SkeletonCliOptions>();
   CLI::App* command = morpho_group(app).add_subcommand(
-      "skeleton", "Assemble a subject's bones into one scene (OBJ, one object per bone) in the ground-plane frame "
-                  "from a scene manifest (osteon.skeleton/1) with each bone's recorded pose");
+      "skeleton", "Assemble a subject's bones into one scene (OBJ with one object per bone, or PLY with a per-face "
+                  "bone index) in the ground-plane frame from a scene manifest (osteon.skeleton/1) with each bone's "
+                  "recorded pose");
   command->add_option("scene", options->scene, "Scene manifest (JSON, schema osteon.skeleton/1)")
       ->required()
       ->check(CLI::ExistingFile);
-  command->add_option("--out", options->out, "Output OBJ (written atomically)")->required();
+  command->add_option("--out", options->out, "Output scene, .obj or .ply by extension (written atomically)")->required();
   command->add_option("--table", options->table,
                       "Also write the per-bone 4x4 transforms (ground_from_mesh, ground_from_bone; .csv or .json)");
   command->add_flag("--json", options->json, "Print one JSON object (schema osteon.morpho.skeleton/1) on stdout");

@@ -1,4 +1,4 @@
-// Skeleton scene: manifest reader, assembly in the ground frame, OBJ and transform table
+// Skeleton scene: manifest reader, assembly in the ground frame, OBJ / PLY and transform table
 // (skeleton.h; docs/morpho.md, "Skeleton scene").
 #include "osteon/morpho/skeleton.h"
 
@@ -10,6 +10,8 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <set>
@@ -308,6 +310,88 @@ std::string skeleton_table_csv(const SkeletonResult& result) {
 
 void write_skeleton_obj(const std::string& path, const SkeletonResult& result) {
   write_file_atomically(path, skeleton_obj_text(result));
+}
+
+namespace {
+
+// Little-endian bytes whatever the host's order (shifts, not memcpy of the value).
+void put_le(std::string& out, std::uint64_t bits, int bytes) {
+  for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((bits >> (8 * i)) & 0xffu));
+}
+void put_double(std::string& out, double x) {
+  std::uint64_t bits;
+  std::memcpy(&bits, &x, sizeof bits);
+  put_le(out, bits, 8);
+}
+void put_int32(std::string& out, std::int64_t x) {
+  put_le(out, static_cast<std::uint32_t>(static_cast<std::int32_t>(x)), 4);
+}
+
+// A header comment is one line.
+std::string one_line(std::string s) {
+  for (char& c : s) {
+    if (c == '\n' || c == '\r') c = ' ';
+  }
+  return s;
+}
+
+}  // namespace
+
+// Not core's write_mesh: it writes every scalar field as double, and the bone index is an int
+// property here so that tools and scripts see a label, not a measurement.
+std::string skeleton_ply_bytes(const SkeletonResult& result) {
+  std::int64_t n_vertices = 0, n_faces = 0;
+  for (const PlacedBone& b : result.bones) {
+    n_vertices += b.mesh.n_vertices();
+    n_faces += b.mesh.n_faces();
+  }
+  if (n_vertices > std::numeric_limits<std::int32_t>::max() || n_faces > std::numeric_limits<std::int32_t>::max()) {
+    throw InvalidInput("skeleton PLY: " + std::to_string(n_vertices) + " vertices and " + std::to_string(n_faces) +
+                       " faces do not fit PLY int indices");
+  }
+  const Subject& subject = result.subject;
+  std::string h = "ply\nformat binary_little_endian 1.0\n";
+  h += "comment osteon skeleton scene (osteon.skeleton/1)\n";
+  if (!result.scene_path.empty()) h += "comment scene: " + one_line(result.scene_path) + "\n";
+  h += "comment subject: id=" + (subject.id.empty() ? std::string("-") : one_line(subject.id)) +
+       " age_at_death=" + (subject.age_at_death ? number(*subject.age_at_death) : std::string("-")) +
+       " sex=" + (subject.sex.empty() ? std::string("-") : subject.sex) + "\n";
+  h += "comment origin: " + (subject.origin.empty() ? std::string("-") : one_line(subject.origin)) + "\n";
+  h += "comment frame: ground (mm; ground plane z = 0, z up, x subject's left, y posterior)\n";
+  h += "comment bones: " + std::to_string(result.bones.size()) + " (vertex and face property bone = index below)\n";
+  for (std::size_t i = 0; i < result.bones.size(); ++i) {
+    // Bone names hold no whitespace (read_skeleton_scene refuses it): "bone <index> <name>" splits on blanks.
+    h += "comment bone " + std::to_string(i) + " " + one_line(result.bones[i].entry.name) + "\n";
+  }
+  h += "element vertex " + std::to_string(n_vertices) + "\n";
+  h += "property double x\nproperty double y\nproperty double z\nproperty int bone\n";
+  h += "element face " + std::to_string(n_faces) + "\n";
+  h += "property list uchar int vertex_indices\nproperty int bone\n";
+  h += "end_header\n";
+  std::string out = std::move(h);
+  out.reserve(out.size() + static_cast<std::size_t>(n_vertices) * 28 + static_cast<std::size_t>(n_faces) * 17);
+  for (std::size_t i = 0; i < result.bones.size(); ++i) {
+    const TriMesh& m = result.bones[i].mesh;
+    for (Eigen::Index v = 0; v < m.V.rows(); ++v) {
+      for (int k = 0; k < 3; ++k) put_double(out, m.V(v, k));
+      put_int32(out, static_cast<std::int64_t>(i));
+    }
+  }
+  std::int64_t offset = 0;
+  for (std::size_t i = 0; i < result.bones.size(); ++i) {
+    const TriMesh& m = result.bones[i].mesh;
+    for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
+      out.push_back(3);
+      for (int k = 0; k < 3; ++k) put_int32(out, offset + m.F(f, k));
+      put_int32(out, static_cast<std::int64_t>(i));
+    }
+    offset += m.V.rows();
+  }
+  return out;
+}
+
+void write_skeleton_ply(const std::string& path, const SkeletonResult& result) {
+  write_file_atomically(path, skeleton_ply_bytes(result));
 }
 
 }  // namespace osteon::morpho

@@ -1,4 +1,5 @@
 // `osteon morpho gpa` and `osteon morpho skeleton`, run as a user would run them.
+#include "osteon/core/io.h"
 #include "run_command.h"
 #include "test_paths.h"
 
@@ -9,6 +10,7 @@
 #include <cmath>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace osteon::test {
 namespace {
@@ -116,6 +118,27 @@ TEST(CliMorphoSkeleton, VhfLeftLegScene) {
   EXPECT_EQ(tj["bones"].size(), 4u);
 }
 
+TEST(CliMorphoSkeleton, VhfLeftLegSceneAsPly) {
+  TempDir dir;
+  const std::string ply = dir.file("leg.PLY");  // the extension in any case
+  const CommandResult r =
+      run_osteon("morpho skeleton " + shell_quote(fixture_path("skeleton/vhf_left_leg.json")) + " --out " + shell_quote(ply));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("wrote " + ply + " (4 bones, 47994 vertices, 95972 faces)"), std::string::npos) << r.out;
+  const GeometryData g = read_geometry(ply);
+  EXPECT_EQ(g.info.encoding, Encoding::BinaryLittleEndian);
+  EXPECT_EQ(g.mesh.n_vertices(), 47994);
+  const ScalarField* bone = find_scalar(g.mesh.face_scalars, "bone");
+  ASSERT_NE(bone, nullptr);
+  std::vector<Eigen::Index> faces(4, 0);
+  for (Eigen::Index f = 0; f < bone->values.size(); ++f) ++faces.at(static_cast<std::size_t>(bone->values[f]));
+  EXPECT_EQ(faces, (std::vector<Eigen::Index>{59456, 18918, 6524, 11074}));
+  std::vector<std::string> bones;
+  for (const std::string& c : g.info.comments)
+    if (c.rfind("bone ", 0) == 0) bones.push_back(c);
+  EXPECT_EQ(bones, (std::vector<std::string>{"bone 0 tibia_L", "bone 1 fibula_L", "bone 2 patella_L", "bone 3 talus_L"}));
+}
+
 TEST(CliMorphoSkeleton, BadSceneAndOutputsAreRefused) {
   TempDir dir;
   const std::string bones = fixture_path("bones");
@@ -129,9 +152,11 @@ TEST(CliMorphoSkeleton, BadSceneAndOutputsAreRefused) {
   EXPECT_NE(bad.err.find("not orthonormal"), std::string::npos) << bad.err;
   EXPECT_FALSE(std::filesystem::exists(dir.file("s.obj")));
   const std::string example = shell_quote(fixture_path("skeleton/vhf_left_leg.json"));
-  const CommandResult ply = run_osteon("morpho skeleton " + example + " --out " + shell_quote(dir.file("s.ply")));
-  EXPECT_EQ(ply.exit_code, 1);
-  EXPECT_NE(ply.err.find(".obj"), std::string::npos) << ply.err;
+  // Neither .obj nor .ply: refused naming the flag and both extensions, nothing written.
+  const CommandResult stl = run_osteon("morpho skeleton " + example + " --out " + shell_quote(dir.file("s.stl")));
+  EXPECT_EQ(stl.exit_code, 1);
+  for (const char* needle : {"--out", "s.stl", ".obj", ".ply"}) EXPECT_NE(stl.err.find(needle), std::string::npos) << stl.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("s.stl")));
   // A manifest named .obj is still an input: never overwritten.
   const std::string odd = dir.file("scene.obj");
   write_text(odd, slurp(fixture_path("skeleton/vhf_left_leg.json")));

@@ -1,7 +1,7 @@
 // Skeleton scene on the Visible Human Female left leg (tibia, fibula, patella, talus: one
 // subject, one body frame): every bone moved into its canonical frame (mesh_pose), its
 // world_from_bone recorded as the pose, and the scene assembled from the canonical-frame meshes
-// must give back the original vertices. Plus the OBJ layout and the refusals.
+// must give back the original vertices. Plus the OBJ and PLY layouts and the refusals.
 #include "osteon/morpho/skeleton.h"
 
 #include "test_paths.h"
@@ -10,10 +10,14 @@
 #include "osteon/core/io.h"
 #include "osteon/morpho/pose.h"
 
+#include <Eigen/Geometry>
+#include <Eigen/LU>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <cstdio>
 #include <sstream>
 #include <string>
@@ -150,6 +154,91 @@ TEST(Skeleton, ObjHasOneObjectPerBoneAndTheSubject) {
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 9);
   EXPECT_EQ(csv.rfind("bone,side,mesh,transform,m00,", 0), 0u);
   EXPECT_NE(csv.find("tibia_L,L,../bones/tibia_L_VHF.ply,ground_from_mesh,-1,0,0,481.5,0,-1,0,450.3,"), std::string::npos) << csv;
+}
+
+// The PLY: two bones (one pose recorded as ground_from_mesh, one as ground_from_bone) written and
+// read back with osteon's PLY reader. Expected positions are computed here, independently of
+// assemble_skeleton: the recorded matrix applied to the mesh file's vertices, or the recorded
+// ground_from_bone times the general inverse of mesh_pose's world_from_bone.
+TEST(Skeleton, PlyKeepsEachBoneAsAFaceAndVertexProperty) {
+  test::TempDir dir;
+  const TriMesh patella = read_mesh(test::fixture_path("bones/patella_L_VHF.ply"));
+  const TriMesh talus = read_mesh(test::fixture_path("bones/talus_L_VHF.ply"));
+  Eigen::Matrix4d patella_pose = Eigen::Matrix4d::Identity(), talus_pose = Eigen::Matrix4d::Identity();
+  patella_pose.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  patella_pose.topRightCorner<3, 1>() << -120.25, 33.5, 410.0;
+  talus_pose.topLeftCorner<3, 3>() = Eigen::AngleAxisd(-2.1, Eigen::Vector3d(0, 1, 0.5).normalized()).toRotationMatrix();
+  talus_pose.topRightCorner<3, 1>() << 15.0, -8.0, 40.0;
+  nlohmann::json scene;
+  scene["schema"] = "osteon.skeleton/1";
+  scene["subject"] = {{"id", "VHF"}, {"age_at_death", 59}, {"sex", "F"}, {"origin", "USA"}};
+  scene["bones"] = {{{"name", "patella_L"}, {"side", "L"}, {"mesh", test::fixture_path("bones/patella_L_VHF.ply")},
+                     {"ground_from_mesh", matrix_json(patella_pose)}},
+                    {{"name", "talus_L"}, {"side", "L"}, {"mesh", test::fixture_path("bones/talus_L_VHF.ply")},
+                     {"ground_from_bone", matrix_json(talus_pose)}}};
+  test::write_text(dir.file("scene.json"), scene.dump(1));
+  const SkeletonResult r = assemble_skeleton(read_skeleton_scene(dir.file("scene.json")));
+  write_skeleton_ply(dir.file("scene.ply"), r);
+
+  const GeometryData back = read_geometry(dir.file("scene.ply"));
+  EXPECT_EQ(back.info.format, FileFormat::Ply);
+  EXPECT_EQ(back.info.encoding, Encoding::BinaryLittleEndian);
+  const std::vector<std::string>& comments = back.info.comments;
+  const auto has = [&comments](const std::string& c) {
+    return std::find(comments.begin(), comments.end(), c) != comments.end();
+  };
+  EXPECT_TRUE(has("bone 0 patella_L")) << ::testing::PrintToString(comments);
+  EXPECT_TRUE(has("bone 1 talus_L"));
+  EXPECT_TRUE(has("subject: id=VHF age_at_death=59 sex=F"));
+  EXPECT_TRUE(has("origin: USA"));
+  // The face and vertex property is an int, not a measurement.
+  for (const ElementInfo& e : back.info.elements) {
+    const bool bone = std::any_of(e.properties.begin(), e.properties.end(),
+                                  [](const PropertyInfo& p) { return p.name == "bone" && p.type == "int"; });
+    EXPECT_TRUE(bone) << e.name;
+  }
+
+  const TriMesh& m = back.mesh;
+  const std::vector<const TriMesh*> sources = {&patella, &talus};
+  const PoseResult talus_frame = mesh_pose(talus);
+  const std::vector<Eigen::Matrix4d> ground_from_mesh = {patella_pose,
+                                                         talus_pose * talus_frame.world_from_bone.inverse()};
+  ASSERT_EQ(m.n_vertices(), patella.n_vertices() + talus.n_vertices());
+  ASSERT_EQ(m.n_faces(), patella.n_faces() + talus.n_faces());
+  const ScalarField* face_bone = find_scalar(m.face_scalars, "bone");
+  const ScalarField* vertex_bone = find_scalar(m.scalars, "bone");
+  ASSERT_NE(face_bone, nullptr);
+  ASSERT_NE(vertex_bone, nullptr);
+  Eigen::Index v0 = 0, f0 = 0;
+  for (std::size_t k = 0; k < 2; ++k) {
+    const TriMesh& src = *sources[k];
+    const Eigen::Matrix3d R = ground_from_mesh[k].topLeftCorner<3, 3>();
+    const Eigen::Vector3d t = ground_from_mesh[k].topRightCorner<3, 1>();
+    double worst = 0;
+    for (Eigen::Index i = 0; i < src.n_vertices(); ++i) {
+      const Eigen::Vector3d expected = R * src.V.row(i).transpose() + t;
+      worst = std::max(worst, (m.V.row(v0 + i).transpose() - expected).cwiseAbs().maxCoeff());
+      ASSERT_EQ(vertex_bone->values[v0 + i], static_cast<double>(k));
+    }
+    EXPECT_LT(worst, 1e-9) << r.bones[k].entry.name;
+    // The PLY holds the assembled vertices bit for bit (doubles).
+    EXPECT_EQ(m.V.middleRows(v0, src.n_vertices()), r.bones[k].mesh.V) << r.bones[k].entry.name;
+    Eigen::Index faces = 0;
+    for (Eigen::Index f = 0; f < m.n_faces(); ++f) faces += face_bone->values[f] == static_cast<double>(k) ? 1 : 0;
+    EXPECT_EQ(faces, src.n_faces()) << r.bones[k].entry.name;
+    // Bone k's faces are its mesh's faces, indexing its own vertex block.
+    for (Eigen::Index f = 0; f < src.n_faces(); ++f) {
+      ASSERT_EQ(face_bone->values[f0 + f], static_cast<double>(k));
+      const Eigen::RowVector3i expected_face = src.F.row(f).array() + static_cast<int>(v0);
+      ASSERT_EQ(Eigen::RowVector3i(m.F.row(f0 + f)), expected_face) << f;
+    }
+    v0 += src.n_vertices();
+    f0 += src.n_faces();
+  }
+  // No temporary file is left beside the output (written atomically).
+  std::size_t files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file() ? 1 : 0;
+  EXPECT_EQ(files, 2u);
 }
 
 // The scene text with bone 0's pose replaced.

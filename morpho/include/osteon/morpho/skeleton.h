@@ -111,4 +111,14 @@ std::string skeleton_table_csv(const SkeletonResult& result);
 /// Writes the OBJ (skeleton_obj_text) atomically; throws FileError naming `path`.
 void write_skeleton_obj(const std::string& path, const SkeletonResult& result);
 
+/// The scene as one binary little-endian PLY: header comments as the OBJ's (schema, scene,
+/// subject, origin, frame) plus one `comment bone <index> <name>` per bone (index into
+/// result.bones); element vertex: double x y z (ground frame, exact), int bone; element face:
+/// list uchar int vertex_indices (0-based, global), int bone. The bones' vertices follow one
+/// another in scene order, so a bone's faces index only its own block. Throws InvalidInput when
+/// the scene has more vertices or faces than a PLY int holds.
+std::string skeleton_ply_bytes(const SkeletonResult& result);
+/// Writes the PLY (skeleton_ply_bytes) atomically; throws FileError naming `path`.
+void write_skeleton_ply(const std::string& path, const SkeletonResult& result);
+
 }  // namespace osteon::morpho
