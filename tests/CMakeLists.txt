@@ -148,49 +148,27 @@ osteon_add_test_executable(osteon_report_cli_tests
   DEPS osteon::report osteon::sim osteon::core)
 add_dependencies(osteon_report_cli_tests osteon)
 
-# Morphometrics: canonical pose and osteometric measurements (analytic shapes, VHF bones) and
-# `osteon morpho pose` / `osteon morpho measure`.
-osteon_add_test_executable(osteon_morpho_pose_tests
-  SOURCES
-    morpho/pose_test.cpp
-    morpho/measurements_test.cpp
-    morpho/cli_pose_measure_test.cpp
-  DEPS osteon::morpho osteon::metrics osteon::sim osteon::core nlohmann_json::nlohmann_json)
-add_dependencies(osteon_morpho_pose_tests osteon)
-
-# Morphometrics: the osteometric catalog, the Goldman reference population and
-# `osteon morpho measure --bone` (real bones and Goldman.csv from ../shared/data; skipped without).
-osteon_add_test_executable(osteon_morpho_catalog_tests
-  SOURCES
-    morpho/catalog_test.cpp
-    morpho/reference_population_test.cpp
-    morpho/cli_catalog_test.cpp
-  DEPS osteon::morpho osteon::sim osteon::core nlohmann_json::nlohmann_json)
-add_dependencies(osteon_morpho_catalog_tests osteon)
-
-# Morphometrics: landmark files (its CLI tests run the osteon executable).
+# Morphometrics, one executable: landmark files; canonical pose and osteometric measurements
+# (analytic shapes, VHF bones); the osteometric catalog and the Goldman reference population
+# (real bones and Goldman.csv from ../shared/data; skipped without); labels that outlive a mesh
+# (the canonical file, transfer onto meshes against closed forms, the round trip on the VHF tibia);
+# Procrustes analysis and shape PCA (independent closed forms); the skeleton scene (VHF left leg;
+# OBJ and PLY); and `osteon morpho landmarks/pose/measure/labels/gpa/skeleton` run as a user would
+# (hence the osteon binary).
 osteon_add_test_executable(osteon_morpho_tests
   SOURCES
     morpho/landmark_files_test.cpp
     morpho/landmarks_cli_test.cpp
-  DEPS osteon::morpho osteon::core nlohmann_json::nlohmann_json)
-add_dependencies(osteon_morpho_tests osteon)
-
-# Morphometrics: labels that outlive a mesh (the canonical file, transfer onto meshes against
-# closed forms, the round trip on the VHF tibia) and `osteon morpho labels`.
-osteon_add_test_executable(osteon_morpho_labels_tests
-  SOURCES
+    morpho/pose_test.cpp
+    morpho/measurements_test.cpp
+    morpho/cli_pose_measure_test.cpp
+    morpho/catalog_test.cpp
+    morpho/reference_population_test.cpp
+    morpho/cli_catalog_test.cpp
     morpho/labels_test.cpp
     morpho/labels_cli_test.cpp
-  DEPS osteon::morpho osteon::metrics osteon::sim osteon::core nlohmann_json::nlohmann_json)
-add_dependencies(osteon_morpho_labels_tests osteon)
-
-# Morphometrics: Procrustes analysis and shape PCA (independent closed forms), the skeleton scene
-# (VHF left leg), and `osteon morpho gpa` / `osteon morpho skeleton`.
-osteon_add_test_executable(osteon_morpho_shape_tests
-  SOURCES
     morpho/procrustes_test.cpp
     morpho/skeleton_test.cpp
     morpho/cli_shape_test.cpp
-  DEPS osteon::morpho osteon::core nlohmann_json::nlohmann_json)
-add_dependencies(osteon_morpho_shape_tests osteon)
+  DEPS osteon::morpho osteon::metrics osteon::sim osteon::core nlohmann_json::nlohmann_json)
+add_dependencies(osteon_morpho_tests osteon)
