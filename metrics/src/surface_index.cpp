@@ -15,6 +15,7 @@
 #include "radix_sort.h"
 
 #include <embree3/rtcore.h>
+#include <emmintrin.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -233,6 +234,18 @@ class MortonKeys {
     cells_ = cells;
     scale_ = Eigen::Vector3d::Constant(cells).cwiseQuotient((hi - lo).cwiseMax(1e-300));
   }
+  // Keys whose cells nest in a lattice of cubes of side `cell` from `origin` (cube (i, j, l)
+  // holds the fine cells (i 2^k + a, ...)): sorted keys list every cube's points together.
+  // Empty when `max_cells` cubes per axis do not fit the key.
+  static std::optional<MortonKeys> aligned(std::int64_t n, const Eigen::Vector3d& origin, double cell,
+                                           std::int64_t max_cells) {
+    MortonKeys m(n, origin, origin + Eigen::Vector3d::Ones());
+    int grid_bits = 0;
+    while ((std::int64_t{1} << grid_bits) < max_cells) ++grid_bits;
+    if (grid_bits > m.axis_bits_) return std::nullopt;
+    m.scale_ = Eigen::Vector3d::Constant(std::ldexp(1.0, m.axis_bits_ - grid_bits) / cell);
+    return m;
+  }
   std::uint64_t key(const Eigen::Vector3d& p, std::int64_t index) const {
     std::uint64_t code = 0;
     for (int k = 0; k < 3; ++k) {
@@ -280,6 +293,32 @@ struct Geometry {
   std::vector<std::int32_t> original_face;  // internal face -> the input's face index
 };
 
+// Squared distances from (px, py, pz) to n boxes (structure of arrays, n even), two at a time
+// with SSE2 (every x86-64 CPU): branch-free, where a scalar loop mispredicts on every max.
+inline void box_gaps(const double* lx, const double* ly, const double* lz, const double* hx, const double* hy,
+                     const double* hz, std::size_t n, double px, double py, double pz, double* gap) {
+  const __m128d x = _mm_set1_pd(px), y = _mm_set1_pd(py), z = _mm_set1_pd(pz), zero = _mm_setzero_pd();
+  for (std::size_t t = 0; t < n; t += 2) {
+    const __m128d gx = _mm_max_pd(_mm_max_pd(_mm_sub_pd(_mm_loadu_pd(lx + t), x), _mm_sub_pd(x, _mm_loadu_pd(hx + t))), zero);
+    const __m128d gy = _mm_max_pd(_mm_max_pd(_mm_sub_pd(_mm_loadu_pd(ly + t), y), _mm_sub_pd(y, _mm_loadu_pd(hy + t))), zero);
+    const __m128d gz = _mm_max_pd(_mm_max_pd(_mm_sub_pd(_mm_loadu_pd(lz + t), z), _mm_sub_pd(z, _mm_loadu_pd(hz + t))), zero);
+    _mm_storeu_pd(gap + t, _mm_add_pd(_mm_add_pd(_mm_mul_pd(gx, gx), _mm_mul_pd(gy, gy)), _mm_mul_pd(gz, gz)));
+  }
+}
+
+// The certificate cells (docs/metrics.md, "Certified cells"): queries are grouped by the cube
+// of side cell_mm (a lattice from `origin`) that holds them; one Embree query collects every
+// triangle whose box meets the ball B(c, ball_mm) around the cube's centre c, ball_mm = half
+// the cube's diagonal plus delta. For a member q whose best collected triangle lies at d with
+// d + |q - c| <= ball_mm, every triangle at most d from q meets B(q, d) ⊂ B(c, ball_mm), so it
+// was collected: d is the global minimum, ties included. Others take the path below.
+struct Lattice {
+  bool usable = false;
+  Vec3 origin = Vec3::Zero();  // a lattice corner, recentred [mm]
+  double cell_mm = 0, inv_cell = 0;
+  double ball_mm = 0;
+};
+
 }  // namespace
 
 struct SurfaceIndex::Impl {
@@ -299,6 +338,7 @@ struct SurfaceIndex::Impl {
   std::optional<MortonKeys> face_morton;
   std::vector<std::uint64_t> face_keys;
   BoundingBox bbox;
+  Lattice lattice;  // groups queries near the surface for a certified answer
   // Declaration order matters: the scene must be released before its device.
   embree_device::Device device{"metrics::SurfaceIndex"};
   embree_device::Scene scene{device};
@@ -809,6 +849,21 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
     m.block_extent_mm = 1.5 * edge_sum_mm / static_cast<double>(3 * n_f);
   }
 
+  {
+    // Cubes three mean edges wide, delta a fifth of one (measured best among 1-5 edges and
+    // 0.2-0.5, docs/metrics.md): a ball holds ~80 triangles, the cube ~20 scan points, and all
+    // scan points but the outliers are certified.
+    const double mean_edge_mm = m.block_extent_mm / 1.5;
+    constexpr double cell_rel = 3.0, delta_rel = 0.2;
+    if (mean_edge_mm > 0) {
+      m.lattice.usable = true;
+      m.lattice.cell_mm = cell_rel * mean_edge_mm;
+      m.lattice.inv_cell = 1 / m.lattice.cell_mm;
+      m.lattice.origin = (lo - m.centre_mm).array() - 0.5 * m.lattice.cell_mm;
+      m.lattice.ball_mm = 0.5 * std::sqrt(3.0) * m.lattice.cell_mm + delta_rel * mean_edge_mm;
+    }
+  }
+
   // Compact: triangles stored by index (Triangle4i), not by copied vertices: less memory and
   // cache traffic; the callback reads our double vertices anyway. High quality: a better SAH
   // tree visits fewer nodes per query (see docs/metrics.md for the measured build/query trade).
@@ -925,7 +980,18 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
   // triangles stay in cache, and the previous query's closest face is an excellent first guess.
   std::vector<std::uint64_t> order;
   resize_prepared(order, n_rows);
-  const MortonKeys morton(n_q, extent.lo, extent.hi);
+  // With the certified cells, along a curve that nests in the cubes: each cube's queries come
+  // together and share one point query.
+  std::optional<MortonKeys> cell_morton;
+  if (m.lattice.usable) {
+    // Cells over the queries' box (points beyond it share the border cells: still exact).
+    const Eigen::Vector3d origin = m.lattice.origin + m.centre_mm;
+    const double cells = ((extent.hi - origin).cwiseMax(0.0) * m.lattice.inv_cell).maxCoeff() + 1;
+    if (extent.lo.minCoeff() > -1e15 && cells < 1e6) {
+      cell_morton = MortonKeys::aligned(n_q, origin, m.lattice.cell_mm, static_cast<std::int64_t>(cells));
+    }
+  }
+  const MortonKeys morton = cell_morton ? *cell_morton : MortonKeys(n_q, extent.lo, extent.hi);
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_q, 16384), [&](const tbb::blocked_range<Eigen::Index>& r) {
     for (Eigen::Index i = r.begin(); i < r.end(); ++i) order[static_cast<std::size_t>(i)] = morton.key(queries.row(i), i);
   });
@@ -940,20 +1006,113 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
   const std::size_t n_chunks = (order.size() + kChunk - 1) / kChunk;
   std::atomic<std::int64_t> n_undefined{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_chunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
-    std::vector<Vec3> q(kChunk);
-    std::vector<Best> answers(kChunk);
-    std::vector<Eigen::Index> row(kChunk);
+    // The whole chunk (q_all, row_all, best_all) and the queries the certificate leaves open
+    // (q, row, answers; cell_best their best collected candidate, pending their place in the chunk).
+    std::vector<Vec3> q_all(kChunk), q(kChunk);
+    std::vector<Best> best_all(kChunk), answers(kChunk), cell_best(kChunk);
+    std::vector<Eigen::Index> row_all(kChunk), row(kChunk);
+    std::vector<std::size_t> pending(kChunk);
     std::vector<Offered> offered(kChunk);
     Patch patch;
     patch.geometry = &m.geom;
     patch.triangles.reserve(256);
+    std::size_t cell_stride = 0;
+    std::vector<double> cell_box, cell_gap;  // SoA boxes (lo x, y, z, hi x, y, z) and gaps
     std::int64_t local_undefined = 0;
     for (std::size_t chunk = r.begin(); chunk < r.end(); ++chunk) {
       const std::size_t first = chunk * kChunk;
-      const std::size_t n = std::min(order.size(), first + kChunk) - first;
-      for (std::size_t j = 0; j < n; ++j) {
-        row[j] = morton.index(order[first + j]);
-        q[j] = Vec3(queries.row(row[j])) - m.centre_mm;
+      const std::size_t n_all = std::min(order.size(), first + kChunk) - first;
+      for (std::size_t j = 0; j < n_all; ++j) {
+        row_all[j] = morton.index(order[first + j]);
+        q_all[j] = Vec3(queries.row(row_all[j])) - m.centre_mm;
+      }
+      // Pass 1, the certificate cells (see Lattice): per cell one Embree query collects the
+      // triangles that meet its ball; each member's exact minimum over them (and over the
+      // previous answer's face) is final when it lies inside the ball.
+      std::size_t n = 0;
+      {
+        const Lattice& lattice = m.lattice;
+        std::array<std::int64_t, 3> cached{0, 0, 0};
+        bool have_cell = false;
+        Vec3 centre = Vec3::Zero();
+        std::int32_t warm = -1;
+        for (std::size_t j = 0; j < n_all; ++j) {
+          const Vec3& p = q_all[j];
+          std::array<std::int64_t, 3> c{};
+          bool usable = lattice.usable;
+          for (int k = 0; k < 3 && usable; ++k) {
+            const double x = std::floor((p[k] - lattice.origin[k]) * lattice.inv_cell);
+            usable = std::abs(x) < 0x1p52;  // a far point: the fallback below
+            c[static_cast<std::size_t>(k)] = usable ? static_cast<std::int64_t>(x) : 0;
+          }
+          if (usable && (!have_cell || c != cached)) {
+            have_cell = true;
+            cached = c;
+            for (int k = 0; k < 3; ++k) {
+              centre[k] = lattice.origin[k] + (static_cast<double>(c[static_cast<std::size_t>(k)]) + 0.5) * lattice.cell_mm;
+            }
+            patch.triangles.clear();
+            patch.centre = centre;
+            patch.radius_sq_mm2 = lattice.ball_mm * lattice.ball_mm * (1 + 1e-9);
+            RTCPointQuery query;
+            query.x = static_cast<float>(centre.x());
+            query.y = static_cast<float>(centre.y());
+            query.z = static_cast<float>(centre.z());
+            query.time = 0.0f;
+            query.radius = culling_radius(lattice.ball_mm, kMarginRel * (centre.norm() + lattice.ball_mm + m.mesh_radius_mm));
+            RTCPointQueryContext context;
+            rtcInitPointQueryContext(&context);
+            rtcPointQuery(m.scene.get(), &query, &context, collect_callback, &patch);
+            // Boxes as structure of arrays for box_gaps, padded to an even count.
+            const std::size_t n_listed = patch.triangles.size();
+            const std::size_t nt = (n_listed + 1) & ~std::size_t{1};
+            cell_stride = nt;
+            cell_box.resize(6 * nt);
+            cell_gap.resize(nt);
+            for (std::size_t k = 0; k < 6; ++k) {
+              if (nt > n_listed) cell_box[k * nt + n_listed] = 0;
+            }
+            for (std::size_t t = 0; t < n_listed; ++t) {
+              for (int k = 0; k < 3; ++k) {
+                cell_box[static_cast<std::size_t>(k) * nt + t] = patch.triangles[t].t.lo[k];
+                cell_box[static_cast<std::size_t>(3 + k) * nt + t] = patch.triangles[t].t.hi[k];
+              }
+            }
+          }
+          if (!usable || patch.triangles.empty()) {  // no triangle within the ball
+            cell_best[n] = Best{};
+            row[n] = row_all[j];
+            q[n] = p;
+            pending[n++] = j;
+            continue;
+          }
+          Best b;
+          if (warm >= 0) {
+            offer(b, p, load_triangle(m.V, m.F, m.kind, warm), warm, m.geom.original_face[static_cast<std::size_t>(warm)]);
+          }
+          {
+            const std::size_t nt = cell_stride;
+            const double* lx = cell_box.data();
+            box_gaps(lx, lx + nt, lx + 2 * nt, lx + 3 * nt, lx + 4 * nt, lx + 5 * nt, nt, p.x(), p.y(), p.z(), cell_gap.data());
+            for (std::size_t t = 0; t < patch.triangles.size(); ++t) {
+              if (cell_gap[t] > b.dist_sq * (1 + 1e-12)) continue;
+              const PatchTriangle& pt = patch.triangles[t];
+              if (pt.face == warm) continue;
+              offer(b, p, pt.t, pt.face, pt.original);
+            }
+          }
+          warm = b.face;
+          // Every triangle at most as far as the best lies in B(p, best) ⊂ B(centre, ball):
+          // collected (the collection's slack, 1e-9 relative, dwarfs the rounding here).
+          if (std::sqrt(b.dist_sq) + (p - centre).norm() <= lattice.ball_mm) {
+            best_all[j] = b;
+          } else {
+            cell_best[n] = b;
+            row[n] = row_all[j];
+            q[n] = p;
+            pending[n++] = j;
+          }
+        }
       }
       // Every query first gets a real candidate: the previous answer's face (after a jump of
       // the query curve, the nearest of the faces next to it on the face curve), improved by
@@ -962,10 +1121,11 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
       std::int32_t warm_face = -1;
       auto seed = [&](std::size_t j) {
         Best& b = answers[j];
-        b = Best{};
+        b = cell_best[j];
         Offered& o = offered[j];
         o.n = 0;
-        if (warm_face >= 0) {
+        if (b.face >= 0) o.add(b.face);
+        if (warm_face >= 0 && warm_face != b.face) {
           offer(b, q[j], load_triangle(m.V, m.F, m.kind, warm_face), warm_face,
                 m.geom.original_face[static_cast<std::size_t>(warm_face)]);
           o.add(warm_face);
@@ -1075,10 +1235,11 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
         if (!seeded) warm_face = answers[e - 1].face;
         s = e;
       }
+      for (std::size_t k = 0; k < n; ++k) best_all[pending[k]] = answers[k];
 
-      for (std::size_t j = 0; j < n; ++j) {
-        const Eigen::Index i = row[j];
-        const Best& best = answers[j];
+      for (std::size_t j = 0; j < n_all; ++j) {
+        const Eigen::Index i = row_all[j];
+        const Best& best = best_all[j];
         const TriangleHit& hit = best.hit;
         const double distance_mm = std::sqrt(hit.dist_sq);
         out.distance_mm[i] = distance_mm;
@@ -1098,7 +1259,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
           } else {
             // Bærentzen & Aanæs (2005): on a closed manifold, (q - c)·n has the sign of the side
             // of q, with n the angle-weighted pseudo-normal of the feature holding c.
-            out.signed_distance_mm[i] = (q[j] - hit.point).dot(normal) >= 0 ? distance_mm : -distance_mm;
+            out.signed_distance_mm[i] = (q_all[j] - hit.point).dot(normal) >= 0 ? distance_mm : -distance_mm;
           }
         }
       }

@@ -614,6 +614,75 @@ TEST(SurfaceIndex, BitIdenticalForOneAndTwoThreadsAndAnyQueryOrder) {
   }
 }
 
+// Scan-like clouds: many points per certificate cell (docs/metrics.md, "Certified cells"), at
+// distances from 0 to well past the certificate's reach (about 3 mean edges), so that both the
+// certified answers and the fallback for points just beyond the reach are exercised; plus
+// repeated points and points exactly on vertices (ties inside one cell).
+Points3 dense_scan(const TriMesh& mesh, std::uint64_t seed, int n, double max_offset_mm) {
+  Rng rng(seed);
+  Points3 P(n, 3);
+  for (int i = 0; i < n; ++i) {
+    const auto f = static_cast<Eigen::Index>(rng.below(static_cast<std::uint64_t>(mesh.F.rows())));
+    const Vec3 a = mesh.V.row(mesh.F(f, 0)), b = mesh.V.row(mesh.F(f, 1)), c = mesh.V.row(mesh.F(f, 2));
+    double u = rng.uniform(0, 1), v = rng.uniform(0, 1);
+    if (u + v > 1) {
+      u = 1 - u;
+      v = 1 - v;
+    }
+    const Vec3 on = a + u * (b - a) + v * (c - a);
+    const Vec3 dir = Vec3(rng.normal(), rng.normal(), rng.normal()).normalized();
+    Vec3 p = on + rng.uniform(0, max_offset_mm) * dir;
+    if (i % 50 == 7) p = a;                                    // exactly on a vertex
+    if (i % 50 == 8 && i > 0) p = P.row(i - 1).transpose();   // a repeated point
+    P.row(i) = p;
+  }
+  return P;
+}
+
+double mean_edge(const TriMesh& mesh) {
+  double sum = 0;
+  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) sum += (mesh.V.row(mesh.F(f, k)) - mesh.V.row(mesh.F(f, (k + 1) % 3))).norm();
+  }
+  return sum / static_cast<double>(3 * mesh.F.rows());
+}
+
+TEST(SurfaceIndex, CertifiedCellsEqualBruteForceOnDenseScans) {
+  const TriMesh sphere = sim::make_icosphere(10, 3);
+  expect_matches_brute_force(sphere, dense_scan(sphere, 21, 2000, 4 * mean_edge(sphere)), "dense icosphere");
+  const TriMesh bone = talus();
+  expect_matches_brute_force(bone, dense_scan(bone, 22, 800, 4 * mean_edge(bone)), "dense talus");
+}
+
+TEST(SurfaceIndex, CertifiedCellsWithGiantAndDegenerateTrianglesFarFromOrigin) {
+  // A fine sphere (cells about 3 of its edges wide), one triangle spanning hundreds of cells
+  // through it, a zero-area triangle and a repeated-index one next to the surface, all 1000 mm
+  // from the origin.
+  TriMesh mesh = sim::make_icosphere(10, 3);
+  const Eigen::Index n_v = mesh.V.rows(), n_f = mesh.F.rows();
+  mesh.V.conservativeResize(n_v + 6, 3);
+  mesh.V.row(n_v) << -60, -40, 0.3;
+  mesh.V.row(n_v + 1) << 60, -40, -0.2;
+  mesh.V.row(n_v + 2) << 0, 70, 0.1;
+  mesh.V.row(n_v + 3) << 10.2, 0, 0;  // with the next two: a zero-area (collinear) triangle
+  mesh.V.row(n_v + 4) << 10.6, 0, 0;
+  mesh.V.row(n_v + 5) << 10.4, 0, 0;
+  mesh.F.conservativeResize(n_f + 3, 3);
+  mesh.F.row(n_f) << static_cast<std::int32_t>(n_v), static_cast<std::int32_t>(n_v + 1), static_cast<std::int32_t>(n_v + 2);
+  mesh.F.row(n_f + 1) << static_cast<std::int32_t>(n_v + 3), static_cast<std::int32_t>(n_v + 4),
+      static_cast<std::int32_t>(n_v + 3);
+  mesh.F.row(n_f + 2) << static_cast<std::int32_t>(n_v + 3), static_cast<std::int32_t>(n_v + 4),
+      static_cast<std::int32_t>(n_v + 5);
+  mesh.V.rowwise() += Eigen::RowVector3d(1000, -700, 400);
+  Points3 P = dense_scan(mesh, 23, 2500, 3.0);
+  // Points right next to the giant triangle, far from the sphere: certified against it alone.
+  Rng rng(24);
+  for (Eigen::Index i = 0; i < 300; ++i) {
+    P.row(i) = Eigen::RowVector3d(1000 + rng.uniform(-30, 30), -700 + rng.uniform(-30, -15), 400 + rng.uniform(-0.5, 0.5));
+  }
+  expect_matches_brute_force(mesh, P, "giant, degenerate, far");
+}
+
 TEST(SurfaceIndex, BadInputIsInvalidInput) {
   const TriMesh mesh = sim::make_icosphere(1, 1);
   const SurfaceIndex index(mesh);

@@ -5,8 +5,10 @@
 // Design (docs/metrics.md, "Point-to-surface distance"): an Embree 3 BVH over a recentred float
 // copy of the mesh only culls candidate triangles; every distance, closest point and barycentric
 // coordinate is computed in double from the recentred double vertices, so results equal a
-// double-precision brute force over all triangles (to about 1e-12 of the mesh size). Embree and
-// TBB stay inside src/surface_index.cpp.
+// double-precision brute force over all triangles (to about 1e-12 of the mesh size). Queries
+// near the surface are grouped in small cubes and answered from one collected triangle list
+// per cube when a distance certificate proves the list complete; the others search the BVH.
+// Embree and TBB stay inside src/surface_index.cpp.
 #pragma once
 
 #include "osteon/core/mesh.h"
