@@ -78,6 +78,32 @@ TEST_F(CliPoisson, JsonAndMesh) {
   EXPECT_NEAR(j["mesh"]["area_mm2"].get<double>(), 400 * kPi, 0.02 * 400 * kPi);
 }
 
+// --nondeterministic and --threads reach PoissonOptions: the engine runs on the threads asked for
+// (deterministic mode pins it to one whatever --threads says), with the diagnostic.
+TEST_F(CliPoisson, ThreadFlagsReachTheEngine) {
+  const std::string base = "poisson " + shell_quote(dir_->file("sphere.ply")) + " --depth 4 --json --threads 2";
+  auto r = run_osteon(base + " --out " + shell_quote(dir_->file("det_mesh.ply")));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["options"]["threads"], 2);
+  EXPECT_EQ(j["options"]["deterministic"], true);
+  EXPECT_EQ(j["engine"]["threads"], 1);
+  // OpenMP threads spin at barriers; on a loaded CI machine passive waiting keeps this run short.
+  r = test::run_command("OMP_WAIT_POLICY=PASSIVE " + shell_quote(OSTEON_CLI_PATH) + " " + base +
+                        " --nondeterministic --out " + shell_quote(dir_->file("nondet_mesh.ply")));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["options"]["deterministic"], false);
+  EXPECT_EQ(j["engine"]["threads"], 2);
+  ASSERT_FALSE(j["diagnostics"].empty());
+  EXPECT_EQ(j["diagnostics"].back()["code"], "recon.poisson.nondeterministic");
+  EXPECT_EQ(j["mesh"]["topology"]["closed"], true);
+  r = run_osteon("poisson " + shell_quote(dir_->file("sphere.ply")) + " --out " +
+                 shell_quote(dir_->file("m.ply")) + " --threads -1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("--threads"), std::string::npos) << r.err;
+}
+
 TEST_F(CliPoisson, SeveralCloudsAreReconstructedTogether) {
   const auto r = run_osteon("poisson " + shell_quote(dir_->file("lower.ply")) + " " +
                             shell_quote(dir_->file("upper.ply")) + " --out " +
