@@ -40,30 +40,9 @@ work="$(mktemp -d "${TMPDIR:-/tmp}/osteon_poisson_vs_open3d.XXXXXX")"
 trap 'rm -rf "$work"' EXIT
 bone="$root/fixtures/bones/tibia_L_VHF.ply"
 
-# A minimal reader of the vertex element of a binary little-endian PLY (our files and Open3D's).
-cat >"$work/ply.py" <<'PY'
-import numpy as np
-TYPES = {"char": "i1", "uchar": "u1", "int8": "i1", "uint8": "u1", "short": "<i2", "ushort": "<u2",
-         "int16": "<i2", "uint16": "<u2", "int": "<i4", "uint": "<u4", "int32": "<i4", "uint32": "<u4",
-         "float": "<f4", "float32": "<f4", "double": "<f8", "float64": "<f8"}
-def read_vertices(path):
-    with open(path, "rb") as f:
-        names, n, in_vertex = [], 0, False
-        assert f.readline().strip() == b"ply"
-        while True:
-            line = f.readline().decode().strip()
-            if line.startswith("format") and "binary_little_endian" not in line:
-                raise SystemExit(path + ": not binary little-endian")
-            if line.startswith("element"):
-                in_vertex = line.split()[1] == "vertex"
-                if in_vertex: n = int(line.split()[2])
-            elif line.startswith("property") and in_vertex:
-                parts = line.split()
-                names.append((parts[2], TYPES[parts[1]]))
-            elif line == "end_header":
-                break
-        return np.fromfile(f, dtype=np.dtype(names), count=n)
-PY
+# The PLY vertex reader (our files and Open3D's) is bench/recon_truth.py's; the scripts below
+# import it as `ply` from the work folder.
+printf 'import sys\nsys.path.insert(0, %s)\nfrom recon_truth import read_vertices\n' "'$root/bench'" >"$work/ply.py"
 
 cat >"$work/open3d_poisson.py" <<'PY'
 # Open3D's screened Poisson on the concatenated clouds; prints one JSON object.
