@@ -239,7 +239,7 @@ void Canvas::vertical_markers(const std::vector<Marker>& markers) {
     const double cx = px(m.value);
     // Labels sit right of the line, or left of it in the right quarter so they stay inside.
     const bool left = cx > frame_.left + 0.75 * frame_.width;
-    const double w = 6.2 * static_cast<double>(code_points(m.label));  // ~ average glyph width at 11 px
+    const double w = 6.8 * static_cast<double>(code_points(m.label));  // a generous glyph width at 11 px
     placed.push_back({cx, left ? cx - 4 - w : cx + 4, left ? cx - 4 : cx + 4 + w, &m});
   }
   std::stable_sort(placed.begin(), placed.end(), [](const Placed& a, const Placed& b) { return a.x0 < b.x0; });

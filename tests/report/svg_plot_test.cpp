@@ -125,7 +125,7 @@ TEST(SvgHistogram, CloseMarkerLabelsNeverOverlap) {
   std::set<std::string> shown;
   for (const auto& e : x.named("text")) {
     if (!e.attributes.count("fill") || e.attributes.at("fill") != "#00704f") continue;
-    const double w = 6.2 * static_cast<double>(e.text.size());
+    const double w = 6.8 * static_cast<double>(e.text.size());
     const double x0 = attr(e, "x");
     const bool end = e.attributes.count("text-anchor") && e.attributes.at("text-anchor") == "end";
     labels.push_back({attr(e, "y"), end ? x0 - w : x0, end ? x0 : x0 + w});
