@@ -734,8 +734,13 @@ void Runner::level_regions(std::size_t li, const TriMesh& mesh, const metrics::P
   } else {
     to.world_from_bone = level_labels_[0].world_from_bone;
   }
-  stage_file_ = m_.labels->path + "' on '" + L.file;
-  morpho::MeshLabels ml = morpho::transfer_labels(*labels_, mesh, to);
+  // A failed transfer names the labels file as the stage's file and the level in the message.
+  morpho::MeshLabels ml;
+  try {
+    ml = morpho::transfer_labels(*labels_, mesh, to);
+  } catch (const Error& e) {
+    throw StageFailure{stage_, m_.labels->path, "transfer onto " + L.file + ": " + e.what()};
+  }
   stage_file_ = L.file;
   for (const Diagnostic& d : ml.diagnostics)
     diagnostics_.push_back({{"code", d.code}, {"message", m_.labels->path + " on " + L.file + ": " + d.message}});
