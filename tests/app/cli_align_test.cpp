@@ -15,6 +15,7 @@
 
 #include "osteon/core/io.h"
 #include "run_command.h"
+#include "pose_error.h"
 #include "test_paths.h"
 
 namespace osteon {
@@ -23,7 +24,6 @@ namespace {
 using test::run_osteon;
 using test::shell_quote;
 
-constexpr double kPi = 3.14159265358979323846;
 
 std::size_t line_count(const std::string& text) {
   return static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
@@ -42,9 +42,7 @@ Eigen::Isometry3d transform_from_json(const nlohmann::json& rows) {
   return T;
 }
 
-double rotation_error_deg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
-  return Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle() * 180.0 / kPi;
-}
+using test::rotation_error_deg;
 
 // The deterministic landmark noise of pass 2 [mm]: a fixed pattern of about 0.1 mm per axis.
 const std::array<Eigen::Vector3d, 4> kNoise = {Eigen::Vector3d(0.10, -0.05, 0.08), Eigen::Vector3d(-0.07, 0.12, -0.03),

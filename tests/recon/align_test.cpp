@@ -11,16 +11,13 @@
 #include "osteon/core/io.h"
 #include "osteon/core/rng.h"
 #include "osteon/sim/virtual_scanner.h"
+#include "pose_error.h"
 #include "test_paths.h"
 
 namespace osteon::recon {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-double rotation_error_deg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
-  return Eigen::AngleAxisd(a.linear() * b.linear().transpose()).angle() * 180.0 / kPi;
-}
+using test::rotation_error_deg;
 
 double translation_error_mm(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return (a.translation() - b.translation()).norm();

@@ -19,6 +19,7 @@
 #include "osteon/recon/pipeline.h"
 #include "osteon/sim/analytic_shapes.h"
 #include "osteon/sim/virtual_scanner.h"
+#include "pose_error.h"
 #include "test_paths.h"
 
 namespace osteon::recon {
@@ -27,9 +28,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kSpacingMm = 1.0;
 
-double rotation_error_deg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
-  return Eigen::AngleAxisd(a.linear() * b.linear().transpose()).angle() * 180.0 / kPi;
-}
+using test::rotation_error_deg;
 
 double translation_error_mm(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
   return (a.translation() - b.translation()).norm();

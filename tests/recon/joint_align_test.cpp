@@ -22,6 +22,7 @@
 #include "osteon/recon/icp.h"
 #include "osteon/recon/pipeline.h"
 #include "osteon/sim/virtual_scanner.h"
+#include "pose_error.h"
 #include "test_paths.h"
 
 namespace osteon::recon {
@@ -30,9 +31,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kPasses = 4;
 
-double rotation_error_deg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
-  return Eigen::AngleAxisd(a.linear() * b.linear().transpose()).angle() * 180.0 / kPi;
-}
+using test::rotation_error_deg;
 
 PointCloud bone_points(const sim::ScanPass& pass) {
   std::vector<std::int64_t> rows;

@@ -13,16 +13,13 @@
 #include "osteon/core/io.h"
 #include "osteon/core/topology.h"
 #include "osteon/sim/virtual_scanner.h"
+#include "pose_error.h"
 #include "test_paths.h"
 
 namespace osteon::recon {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-double rotation_error_deg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
-  return Eigen::AngleAxisd(a.linear() * b.linear().transpose()).angle() * 180.0 / kPi;
-}
+using test::rotation_error_deg;
 
 // The VHF tibia, two virtual-scanner passes at 1 mm spacing (as tests/recon/icp_test.cpp: slab,
 // plasticine, outliers, 35 um noise, random pass poses) with four landmarks carried into each
