@@ -515,6 +515,63 @@ bool collect_callback(RTCPointQueryFunctionArguments* args) {
   return false;  // the radius stays: the patch is the whole ball
 }
 
+// One certificate cube's candidates (see Lattice): the triangles whose box meets the cube's
+// ball, with their boxes as structure of arrays for box_gaps (padded to an even count).
+struct CellCandidates {
+  Vec3 centre = Vec3::Zero();
+  Patch patch;
+  std::vector<double> box, gap;  // lo x, y, z, hi x, y, z, each `stride` long; one gap per box
+  std::size_t stride = 0;
+
+  // Collects the ball of the cube with lattice coordinates c.
+  void collect(RTCScene scene, const Lattice& lattice, const std::array<std::int64_t, 3>& c, double mesh_radius_mm) {
+    for (int k = 0; k < 3; ++k) {
+      centre[k] = lattice.origin[k] + (static_cast<double>(c[static_cast<std::size_t>(k)]) + 0.5) * lattice.cell_mm;
+    }
+    patch.triangles.clear();
+    patch.centre = centre;
+    patch.radius_sq_mm2 = lattice.ball_mm * lattice.ball_mm * (1 + 1e-9);
+    RTCPointQuery query;
+    query.x = static_cast<float>(centre.x());
+    query.y = static_cast<float>(centre.y());
+    query.z = static_cast<float>(centre.z());
+    query.time = 0.0f;
+    query.radius = culling_radius(lattice.ball_mm, kMarginRel * (centre.norm() + lattice.ball_mm + mesh_radius_mm));
+    RTCPointQueryContext context;
+    rtcInitPointQueryContext(&context);
+    rtcPointQuery(scene, &query, &context, collect_callback, &patch);
+    const std::size_t n_listed = patch.triangles.size();
+    stride = (n_listed + 1) & ~std::size_t{1};
+    box.resize(6 * stride);
+    gap.resize(stride);
+    for (std::size_t k = 0; k < 6; ++k) {
+      if (stride > n_listed) box[k * stride + n_listed] = 0;
+    }
+    for (std::size_t t = 0; t < n_listed; ++t) {
+      for (int k = 0; k < 3; ++k) {
+        box[static_cast<std::size_t>(k) * stride + t] = patch.triangles[t].t.lo[k];
+        box[static_cast<std::size_t>(3 + k) * stride + t] = patch.triangles[t].t.hi[k];
+      }
+    }
+  }
+
+  // The exact minimum over the collected triangles, the face `warm` offered first.
+  Best nearest(const Vec3& p, std::int32_t warm, const Geometry& g) {
+    Best b;
+    if (warm >= 0) offer(b, p, load_triangle(g.V, g.F, g.kind, warm), warm, g.original_face[static_cast<std::size_t>(warm)]);
+    const double* lx = box.data();
+    box_gaps(lx, lx + stride, lx + 2 * stride, lx + 3 * stride, lx + 4 * stride, lx + 5 * stride, stride, p.x(), p.y(),
+             p.z(), gap.data());
+    for (std::size_t t = 0; t < patch.triangles.size(); ++t) {
+      if (gap[t] > b.dist_sq * (1 + 1e-12)) continue;
+      const PatchTriangle& pt = patch.triangles[t];
+      if (pt.face == warm) continue;
+      offer(b, p, pt.t, pt.face, pt.original);
+    }
+    return b;
+  }
+};
+
 }  // namespace
 
 void SurfaceIndex::Impl::prepare_signs() {
@@ -1016,8 +1073,9 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
     Patch patch;
     patch.geometry = &m.geom;
     patch.triangles.reserve(256);
-    std::size_t cell_stride = 0;
-    std::vector<double> cell_box, cell_gap;  // SoA boxes (lo x, y, z, hi x, y, z) and gaps
+    CellCandidates cell;  // the current certificate cube's triangles
+    cell.patch.geometry = &m.geom;
+    cell.patch.triangles.reserve(256);
     std::int64_t local_undefined = 0;
     for (std::size_t chunk = r.begin(); chunk < r.end(); ++chunk) {
       const std::size_t first = chunk * kChunk;
@@ -1034,7 +1092,6 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
         const Lattice& lattice = m.lattice;
         std::array<std::int64_t, 3> cached{0, 0, 0};
         bool have_cell = false;
-        Vec3 centre = Vec3::Zero();
         std::int32_t warm = -1;
         for (std::size_t j = 0; j < n_all; ++j) {
           const Vec3& p = q_all[j];
@@ -1048,63 +1105,20 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
           if (usable && (!have_cell || c != cached)) {
             have_cell = true;
             cached = c;
-            for (int k = 0; k < 3; ++k) {
-              centre[k] = lattice.origin[k] + (static_cast<double>(c[static_cast<std::size_t>(k)]) + 0.5) * lattice.cell_mm;
-            }
-            patch.triangles.clear();
-            patch.centre = centre;
-            patch.radius_sq_mm2 = lattice.ball_mm * lattice.ball_mm * (1 + 1e-9);
-            RTCPointQuery query;
-            query.x = static_cast<float>(centre.x());
-            query.y = static_cast<float>(centre.y());
-            query.z = static_cast<float>(centre.z());
-            query.time = 0.0f;
-            query.radius = culling_radius(lattice.ball_mm, kMarginRel * (centre.norm() + lattice.ball_mm + m.mesh_radius_mm));
-            RTCPointQueryContext context;
-            rtcInitPointQueryContext(&context);
-            rtcPointQuery(m.scene.get(), &query, &context, collect_callback, &patch);
-            // Boxes as structure of arrays for box_gaps, padded to an even count.
-            const std::size_t n_listed = patch.triangles.size();
-            const std::size_t nt = (n_listed + 1) & ~std::size_t{1};
-            cell_stride = nt;
-            cell_box.resize(6 * nt);
-            cell_gap.resize(nt);
-            for (std::size_t k = 0; k < 6; ++k) {
-              if (nt > n_listed) cell_box[k * nt + n_listed] = 0;
-            }
-            for (std::size_t t = 0; t < n_listed; ++t) {
-              for (int k = 0; k < 3; ++k) {
-                cell_box[static_cast<std::size_t>(k) * nt + t] = patch.triangles[t].t.lo[k];
-                cell_box[static_cast<std::size_t>(3 + k) * nt + t] = patch.triangles[t].t.hi[k];
-              }
-            }
+            cell.collect(m.scene.get(), lattice, c, m.mesh_radius_mm);
           }
-          if (!usable || patch.triangles.empty()) {  // no triangle within the ball
+          if (!usable || cell.patch.triangles.empty()) {  // no triangle within the ball
             cell_best[n] = Best{};
             row[n] = row_all[j];
             q[n] = p;
             pending[n++] = j;
             continue;
           }
-          Best b;
-          if (warm >= 0) {
-            offer(b, p, load_triangle(m.V, m.F, m.kind, warm), warm, m.geom.original_face[static_cast<std::size_t>(warm)]);
-          }
-          {
-            const std::size_t nt = cell_stride;
-            const double* lx = cell_box.data();
-            box_gaps(lx, lx + nt, lx + 2 * nt, lx + 3 * nt, lx + 4 * nt, lx + 5 * nt, nt, p.x(), p.y(), p.z(), cell_gap.data());
-            for (std::size_t t = 0; t < patch.triangles.size(); ++t) {
-              if (cell_gap[t] > b.dist_sq * (1 + 1e-12)) continue;
-              const PatchTriangle& pt = patch.triangles[t];
-              if (pt.face == warm) continue;
-              offer(b, p, pt.t, pt.face, pt.original);
-            }
-          }
+          const Best b = cell.nearest(p, warm, m.geom);
           warm = b.face;
           // Every triangle at most as far as the best lies in B(p, best) ⊂ B(centre, ball):
           // collected (the collection's slack, 1e-9 relative, dwarfs the rounding here).
-          if (std::sqrt(b.dist_sq) + (p - centre).norm() <= lattice.ball_mm) {
+          if (std::sqrt(b.dist_sq) + (p - cell.centre).norm() <= lattice.ball_mm) {
             best_all[j] = b;
           } else {
             cell_best[n] = b;
