@@ -1075,6 +1075,8 @@ struct Column {
   bool numeric = false;
 };
 
+constexpr const char* kAgeColumn = "age at death [years]";
+
 struct SampleValues {
   std::map<std::string, std::string> text;
   std::map<std::string, double> number;
@@ -1131,7 +1133,7 @@ CollectionTable collection_table(const std::vector<std::string>& texts, const st
   }
   if (texts.empty()) throw InvalidInput("report::collection_table: no reports");
   std::vector<Column> columns = {{"name", false},          {"sample", false},
-                                 {"subject", false},       {"age at death [years]", true},
+                                 {"subject", false},       {kAgeColumn, true},
                                  {"sex", false},           {"origin", false},
                                  {"bone", false},          {"side", false},
                                  {"status", false},        {"finest level", false},
@@ -1148,7 +1150,7 @@ CollectionTable collection_table(const std::vector<std::string>& texts, const st
     v.text["name"] = names[i];
     v.text["sample"] = sample["id"].str().value_or("");
     v.text["subject"] = sample["subject"]["id"].str().value_or("");
-    if (auto age = sample["subject"]["age_at_death"].num()) v.number["age at death [years]"] = *age;
+    if (auto age = sample["subject"]["age_at_death"].num()) v.number[kAgeColumn] = *age;
     v.text["sex"] = sample["subject"]["sex"].str().value_or("");
     v.text["origin"] = sample["subject"]["origin"].str().value_or("");
     v.text["bone"] = sample["bone"]["name"].str().value_or("");
@@ -1219,10 +1221,18 @@ CollectionTable collection_table(const std::vector<std::string>& texts, const st
         row.push_back("");
         continue;
       }
+      // Age at death is a fact about the subject, not the bone: two bones of one subject give
+      // one value (same subject id and age; samples without an id each count, and conflicting
+      // ages of one id stay separate values, visible in the rows above).
+      const bool per_subject = columns[c].name == kAgeColumn;
+      std::set<std::pair<std::string, double>> subjects_seen;
       std::vector<double> x;
       for (const SampleValues& v : samples) {
         const auto it = v.number.find(columns[c].name);
-        if (it != v.number.end()) x.push_back(it->second);
+        if (it == v.number.end()) continue;
+        const std::string& subject = v.text.at("subject");
+        if (per_subject && !subject.empty() && !subjects_seen.insert({subject, it->second}).second) continue;
+        x.push_back(it->second);
       }
       const std::string s = stat;
       if (s == "n") {
@@ -1314,7 +1324,7 @@ std::string collection_page_html(const std::vector<std::string>& texts, const st
 
   page.section("Summary across the set");
   Table sum;
-  sum.caption = "Per numeric column: n samples with a value, mean, SD (n − 1), min, max";
+  sum.caption = "Per numeric column: n samples with a value (for age at death: n subjects), mean, SD (n − 1), min, max";
   sum.header = {"column", "n", "mean", "SD", "min", "max"};
   sum.numeric = {false, true, true, true, true, true};
   for (std::size_t c = 0; c < t.header.size(); ++c) {

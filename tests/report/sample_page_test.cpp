@@ -395,8 +395,8 @@ TEST(Collection, CsvRowsAndSummaryMatchAHandComputation) {
     EXPECT_EQ(rows[r][column(h, "origin")], "USA");
   }
   for (const char* c : {"subject", "age at death [years]", "sex", "origin"}) EXPECT_EQ(rows[2][column(h, c)], "") << c;
-  // Age is numeric: its summary is over the two samples that record it.
-  EXPECT_EQ(rows[4][column(h, "age at death [years]")], "2");
+  // Age is numeric and summarised per subject: the two samples that record it are one subject.
+  EXPECT_EQ(rows[4][column(h, "age at death [years]")], "1");
   EXPECT_EQ(rows[5][column(h, "age at death [years]")], "59");
   EXPECT_EQ(rows[4][column(h, "sex")], "");
   // Summary rows: n, mean, SD (n − 1), min, max over the samples with a value.
@@ -430,6 +430,39 @@ TEST(Collection, CsvRowsAndSummaryMatchAHandComputation) {
   EXPECT_NE(html.find("<td class=\"num\">" + format_number((m1 + m2) / 2, 4) + "</td>"), std::string::npos);
   expect_self_contained(html);
   for (const std::string& svg : svgs_of(html)) EXPECT_TRUE(test::check_xml(svg).ok);
+}
+
+TEST(Collection, AgeAtDeathIsSummarisedPerSubjectNotPerBone) {
+  // Subject VHF (59) gives two bones, subject B (38) one, and a sample without a subject id
+  // records 70: three ages, not four. A second id with a conflicting age stays a separate value.
+  nlohmann::json vhf_tibia = ok_json(), vhf_femur = ok_json(), other = ok_json(), anonymous = ok_json();
+  vhf_femur["sample"]["id"] = "VHF-femur-L";
+  other["sample"]["id"] = "B-tibia-L";
+  other["sample"]["subject"]["id"] = "B";
+  other["sample"]["subject"]["age_at_death"] = 38;
+  anonymous["sample"]["id"] = "anon-tibia";
+  anonymous["sample"]["subject"].erase("id");
+  anonymous["sample"]["subject"]["age_at_death"] = 70;
+  const auto summary = [](const std::vector<nlohmann::json>& reports) {
+    std::vector<std::string> texts, names;
+    for (std::size_t i = 0; i < reports.size(); ++i) {
+      texts.push_back(reports[i].dump());
+      names.push_back("s" + std::to_string(i) + "/report.json");
+    }
+    const auto rows = parse_csv(collection_csv(texts, names));
+    const std::size_t age = column(rows[0], "age at death [years]");
+    std::vector<std::string> out;
+    for (std::size_t r = rows.size() - 5; r < rows.size(); ++r) out.push_back(rows[r][age]);
+    return out;  // n, mean, sd, min, max
+  };
+  const auto s = summary({vhf_tibia, vhf_femur, other, anonymous});
+  EXPECT_EQ(s[0], "3");
+  EXPECT_DOUBLE_EQ(std::stod(s[1]), (59.0 + 38.0 + 70.0) / 3);
+  EXPECT_EQ(s[3], "38");
+  EXPECT_EQ(s[4], "70");
+  nlohmann::json conflicting = vhf_femur;
+  conflicting["sample"]["subject"]["age_at_death"] = 60;
+  EXPECT_EQ(summary({vhf_tibia, conflicting})[0], "2");
 }
 
 TEST(Collection, BadInputNamesTheFile) {
