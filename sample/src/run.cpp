@@ -224,6 +224,9 @@ class Runner {
     std::string name, file;
     const TriMesh* mesh = nullptr;
     std::optional<recon::LevelOfDetail> lod;
+    // Filled by level_metrics(), read again by morphometrics() instead of recomputed.
+    bool closed = false;
+    std::optional<metrics::MassProperties> mass;
   };
   std::vector<Level> levels_;
   ojson levels_json_ = ojson::array();
@@ -522,11 +525,11 @@ void Runner::load_reconstruction() {
 
 void Runner::level_metrics() {
   stage_ = "metrics";
-  levels_.push_back({"poisson", "poisson.ply", &result_.poisson->mesh, std::nullopt});
+  levels_.push_back({"poisson", "poisson.ply", &result_.poisson->mesh, std::nullopt, false, std::nullopt});
   for (std::size_t i = 0; i < result_.levels.size(); ++i) {
     const recon::LevelOfDetail& l = options_.levels_of_detail[i];
     levels_.push_back({recon::level_of_detail_stem(l), recon::level_of_detail_stem(l) + ".ply",
-                       &result_.levels[i].mesh, l});
+                       &result_.levels[i].mesh, l, false, std::nullopt});
   }
   StatsOptions so;
   so.within_mm = m_.metrics.within_mm;
@@ -539,7 +542,7 @@ void Runner::level_metrics() {
   bool full_volume_defined = false;
   const auto phase = Clock::now();
   for (std::size_t li = 0; li < levels_.size(); ++li) {
-    const Level& L = levels_[li];
+    Level& L = levels_[li];
     stage_file_ = L.file;
     progress("metrics " + L.name, 0.8 + 0.15 * static_cast<double>(li) / static_cast<double>(levels_.size()));
     const TriMesh& mesh = *L.mesh;
@@ -567,7 +570,8 @@ void Runner::level_metrics() {
     j["slivers"] = q.n_slivers;
     metrics::MassPropertiesOptions mo;
     mo.name = "'" + L.file + "'";
-    const metrics::MassProperties mp = metrics::mass_properties(mesh, mo);
+    const metrics::MassProperties& mp = L.mass.emplace(metrics::mass_properties(mesh, mo));
+    L.closed = q.topology.is_closed;
     j["area_mm2"] = mp.area_mm2;
     if (mp.volume) j["volume_mm3"] = mp.volume->volume_mm3;
     if (li == 0) {
@@ -832,7 +836,7 @@ void Runner::morphometrics() {
   // The finest closed level (the Poisson mesh unless it is open).
   const Level* finest = nullptr;
   for (const Level& L : levels_) {
-    if (mesh_topology(*L.mesh).is_closed) {
+    if (L.closed) {
       finest = &L;
       break;
     }
@@ -847,7 +851,7 @@ void Runner::morphometrics() {
   const morpho::LongBoneResult lb = morpho::measure_long_bone(*finest->mesh, lo);
   ojson axes = ojson::array();
   for (int r = 0; r < 3; ++r) axes.push_back(vec3(lb.pose.axes.row(r).transpose()));
-  const metrics::MassProperties mp = metrics::mass_properties(*finest->mesh);
+  const metrics::MassProperties& mp = *finest->mass;
   j["pose"] = {{"method", "volume moments"},
                {"level", finest->name},
                {"origin_mm", vec3(lb.pose.centroid_mm)},
