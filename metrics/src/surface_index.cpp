@@ -15,7 +15,6 @@
 #include "radix_sort.h"
 
 #include <embree3/rtcore.h>
-#include <emmintrin.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -27,6 +26,7 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <mutex>
 #include <optional>
@@ -293,18 +293,76 @@ struct Geometry {
   std::vector<std::int32_t> original_face;  // internal face -> the input's face index
 };
 
-// Squared distances from (px, py, pz) to n boxes (structure of arrays, n even), two at a time
-// with SSE2 (every x86-64 CPU): branch-free, where a scalar loop mispredicts on every max.
-inline void box_gaps(const double* lx, const double* ly, const double* lz, const double* hx, const double* hy,
-                     const double* hz, std::size_t n, double px, double py, double pz, double* gap) {
-  const __m128d x = _mm_set1_pd(px), y = _mm_set1_pd(py), z = _mm_set1_pd(pz), zero = _mm_setzero_pd();
-  for (std::size_t t = 0; t < n; t += 2) {
-    const __m128d gx = _mm_max_pd(_mm_max_pd(_mm_sub_pd(_mm_loadu_pd(lx + t), x), _mm_sub_pd(x, _mm_loadu_pd(hx + t))), zero);
-    const __m128d gy = _mm_max_pd(_mm_max_pd(_mm_sub_pd(_mm_loadu_pd(ly + t), y), _mm_sub_pd(y, _mm_loadu_pd(hy + t))), zero);
-    const __m128d gz = _mm_max_pd(_mm_max_pd(_mm_sub_pd(_mm_loadu_pd(lz + t), z), _mm_sub_pd(z, _mm_loadu_pd(hz + t))), zero);
-    _mm_storeu_pd(gap + t, _mm_add_pd(_mm_add_pd(_mm_mul_pd(gx, gx), _mm_mul_pd(gy, gy)), _mm_mul_pd(gz, gz)));
+// Lower bounds on the distance from a query to the triangles of a certificate cube: a triangle
+// lies in its plane and, inside that plane, behind each of its three edges, so its distance from
+// p is at least that to the half-plane behind any one edge. With unit normal n and an outward
+// in-plane normal m_k of edge k (m_k ⊥ n, |m_k| <= 1), that distance is at least
+// sqrt(h² + max(0, o_k)²), h = n·p − n·p0 and o_k = m_k·p − m_k·p_k (exactly it for |m_k| = 1;
+// here m_k = (e_k × n)/l, l the longest edge, which saves two square roots); so
+//   lb² = h² + max(0, o_0, o_1, o_2)² ≤ d².
+// Unlike the distance to the bounding box, this separates a face from its neighbours just past
+// the shared edge (on a smooth surface their boxes all hold the query's height), and it is the
+// exact distance when p projects inside the triangle. Stored per triangle as four planes
+// (a, b, c, −offset), structure of arrays, `stride` (a multiple of 8) apart. Zero-area and badly
+// shaped triangles get zero planes (lb = 0: always tested), see kShapedSq and kBoundRel.
+constexpr std::size_t kPlanes = 4;
+constexpr std::size_t kPlaneRows = 4 * kPlanes;
+// A triangle gets planes only if |n|² >= kShapedSq · l⁴ (l its longest edge, so |n|/l² >= 1e-3:
+// height at least ~1e-3 of the length). Then the unit normal's direction error is below
+// 4 eps l²/|n| ≈ 1e-12 rad, and every term of lb is computed within ~1e-12 (|p| + R) of its
+// exact value (R the largest recentred vertex norm).
+constexpr double kShapedSq = 1e-6;
+// A triangle is skipped only if lb > best distance + kBoundRel (|p| + R): 100 times the error
+// above, and the best distance itself is exact to ~1e-15 of the same scale, so a triangle that
+// could beat or tie the best in double is never skipped.
+constexpr double kBoundRel = 1e-10;
+
+typedef double Double8 __attribute__((vector_size(64)));
+typedef std::int64_t Int8 __attribute__((vector_size(64)));
+
+// lb² of the triangles [0, n) (n a multiple of 8) into out, and the index of the smallest; plain
+// GCC vectors, compiled once for AVX-512 (eight lanes) and once for the x86-64 baseline (SSE2,
+// as pairs) and picked at run time. Any index of a smallest bound is fine (see nearest()).
+__attribute__((always_inline)) inline std::size_t plane_bounds_body(const double* plane, std::size_t stride,
+                                                                    std::size_t n, const Vec3& p, double* out) {
+  const Double8 zero = {};
+  const Double8 x = zero + p.x(), y = zero + p.y(), z = zero + p.z();
+  Double8 smallest = zero + std::numeric_limits<double>::infinity();
+  Int8 smallest_at = {}, at = {0, 1, 2, 3, 4, 5, 6, 7};
+  for (std::size_t t = 0; t < n; t += 8, at += 8) {
+    Double8 h = zero, o = zero;
+    for (std::size_t k = 0; k < kPlanes; ++k) {
+      Double8 a, b, c, d;
+      std::memcpy(&a, plane + (4 * k) * stride + t, sizeof a);
+      std::memcpy(&b, plane + (4 * k + 1) * stride + t, sizeof b);
+      std::memcpy(&c, plane + (4 * k + 2) * stride + t, sizeof c);
+      std::memcpy(&d, plane + (4 * k + 3) * stride + t, sizeof d);
+      const Double8 side = a * x + b * y + c * z + d;
+      if (k == 0) {
+        h = side;
+      } else {
+        o = side > o ? side : o;
+      }
+    }
+    const Double8 lb_sq = h * h + o * o;
+    std::memcpy(out + t, &lb_sq, sizeof lb_sq);
+    const Int8 less = lb_sq < smallest;
+    smallest = less ? lb_sq : smallest;
+    smallest_at = less ? at : smallest_at;
   }
+  std::size_t best = 0;
+  for (int k = 1; k < 8; ++k) best = smallest[k] < smallest[best] ? static_cast<std::size_t>(k) : best;
+  return static_cast<std::size_t>(smallest_at[best]);
 }
+__attribute__((target("avx512f"))) std::size_t plane_bounds_avx512(const double* plane, std::size_t stride,
+                                                                   std::size_t n, const Vec3& p, double* out) {
+  return plane_bounds_body(plane, stride, n, p, out);
+}
+std::size_t plane_bounds_baseline(const double* plane, std::size_t stride, std::size_t n, const Vec3& p, double* out) {
+  return plane_bounds_body(plane, stride, n, p, out);
+}
+using PlaneBounds = std::size_t (*)(const double*, std::size_t, std::size_t, const Vec3&, double*);
+const PlaneBounds plane_bounds = __builtin_cpu_supports("avx512f") ? plane_bounds_avx512 : plane_bounds_baseline;
 
 // The certificate cells (docs/metrics.md, "Certified cells"): queries are grouped by the cube
 // of side cell_mm (a lattice from `origin`) that holds them; one Embree query collects every
@@ -516,11 +574,11 @@ bool collect_callback(RTCPointQueryFunctionArguments* args) {
 }
 
 // One certificate cube's candidates (see Lattice): the triangles whose box meets the cube's
-// ball, with their boxes as structure of arrays for box_gaps (padded to an even count).
+// ball, with their bounding planes for plane_bounds (padded to a multiple of 8 with infinite bounds).
 struct CellCandidates {
   Vec3 centre = Vec3::Zero();
   Patch patch;
-  std::vector<double> box, gap;  // lo x, y, z, hi x, y, z, each `stride` long; one gap per box
+  std::vector<double> plane, bound;  // kPlaneRows rows of `stride`; one lb² per triangle
   std::size_t stride = 0;
 
   // Collects the ball of the cube with lattice coordinates c.
@@ -541,31 +599,48 @@ struct CellCandidates {
     rtcInitPointQueryContext(&context);
     rtcPointQuery(scene, &query, &context, collect_callback, &patch);
     const std::size_t n_listed = patch.triangles.size();
-    stride = (n_listed + 1) & ~std::size_t{1};
-    box.resize(6 * stride);
-    gap.resize(stride);
-    for (std::size_t k = 0; k < 6; ++k) {
-      if (stride > n_listed) box[k * stride + n_listed] = 0;
-    }
+    stride = (n_listed + 7) & ~std::size_t{7};
+    plane.assign(kPlaneRows * stride, 0.0);
+    bound.resize(stride);
+    // Padding: an infinite bound, never the smallest.
+    for (std::size_t t = n_listed; t < stride; ++t) plane[3 * stride + t] = std::numeric_limits<double>::infinity();
     for (std::size_t t = 0; t < n_listed; ++t) {
-      for (int k = 0; k < 3; ++k) {
-        box[static_cast<std::size_t>(k) * stride + t] = patch.triangles[t].t.lo[k];
-        box[static_cast<std::size_t>(3 + k) * stride + t] = patch.triangles[t].t.hi[k];
+      const Triangle& tri = patch.triangles[t].t;
+      if (tri.kind != kRegular) continue;
+      const Vec3 n = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]);
+      double l_sq = 0;
+      for (std::size_t k = 0; k < 3; ++k) l_sq = std::max(l_sq, (tri.p[(k + 1) % 3] - tri.p[k]).squaredNorm());
+      if (!(n.squaredNorm() >= kShapedSq * l_sq * l_sq)) continue;
+      const Vec3 unit = n / std::sqrt(n.squaredNorm());
+      const double edge_scale = 1 / std::sqrt(l_sq);
+      auto put = [&](std::size_t k, const Vec3& normal, const Vec3& through) {
+        for (int i = 0; i < 3; ++i) plane[(4 * k + static_cast<std::size_t>(i)) * stride + t] = normal[i];
+        plane[(4 * k + 3) * stride + t] = -normal.dot(through);
+      };
+      put(0, unit, tri.p[0]);
+      for (std::size_t k = 0; k < 3; ++k) {
+        // Edge k runs p_k -> p_k+1; e x n points out of the triangle and has length |e| <= l:
+        // scaled by 1/l, not 1/|e| (one square root instead of three), o_k only gets smaller.
+        put(k + 1, edge_scale * (tri.p[(k + 1) % 3] - tri.p[k]).cross(unit), tri.p[k]);
       }
     }
   }
 
-  // The exact minimum over the collected triangles, the face `warm` offered first.
-  Best nearest(const Vec3& p, std::int32_t warm, const Geometry& g) {
+  // The exact minimum over the collected triangles. The one with the smallest lower bound is
+  // offered first: lb is its exact distance when the query projects inside it, so it is nearly
+  // always the answer, and its distance then leaves only near-ties to test.
+  Best nearest(const Vec3& p, double mesh_radius_mm) {
     Best b;
-    if (warm >= 0) offer(b, p, load_triangle(g.V, g.F, g.kind, warm), warm, g.original_face[static_cast<std::size_t>(warm)]);
-    const double* lx = box.data();
-    box_gaps(lx, lx + stride, lx + 2 * stride, lx + 3 * stride, lx + 4 * stride, lx + 5 * stride, stride, p.x(), p.y(),
-             p.z(), gap.data());
-    for (std::size_t t = 0; t < patch.triangles.size(); ++t) {
-      if (gap[t] > b.dist_sq * (1 + 1e-12)) continue;
+    const std::size_t n_listed = patch.triangles.size();
+    // (The padding's bounds are infinite, so the smallest is a listed triangle; min() is a guard.)
+    const std::size_t first = std::min(plane_bounds(plane.data(), stride, stride, p, bound.data()), n_listed - 1);
+    const PatchTriangle& likely = patch.triangles[first];
+    offer(b, p, likely.t, likely.face, likely.original);
+    const double d = std::sqrt(b.dist_sq) + kBoundRel * (p.norm() + mesh_radius_mm);
+    const double limit = d * d;
+    for (std::size_t t = 0; t < n_listed; ++t) {
+      if (bound[t] > limit || t == first) continue;
       const PatchTriangle& pt = patch.triangles[t];
-      if (pt.face == warm) continue;
       offer(b, p, pt.t, pt.face, pt.original);
     }
     return b;
@@ -1085,14 +1160,13 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
         q_all[j] = Vec3(queries.row(row_all[j])) - m.centre_mm;
       }
       // Pass 1, the certificate cells (see Lattice): per cell one Embree query collects the
-      // triangles that meet its ball; each member's exact minimum over them (and over the
-      // previous answer's face) is final when it lies inside the ball.
+      // triangles that meet its ball; each member's exact minimum over them is final when it
+      // lies inside the ball.
       std::size_t n = 0;
       {
         const Lattice& lattice = m.lattice;
         std::array<std::int64_t, 3> cached{0, 0, 0};
         bool have_cell = false;
-        std::int32_t warm = -1;
         for (std::size_t j = 0; j < n_all; ++j) {
           const Vec3& p = q_all[j];
           std::array<std::int64_t, 3> c{};
@@ -1114,8 +1188,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
             pending[n++] = j;
             continue;
           }
-          const Best b = cell.nearest(p, warm, m.geom);
-          warm = b.face;
+          const Best b = cell.nearest(p, m.mesh_radius_mm);
           // Every triangle at most as far as the best lies in B(p, best) ⊂ B(centre, ball):
           // collected (the collection's slack, 1e-9 relative, dwarfs the rounding here).
           if (std::sqrt(b.dist_sq) + (p - cell.centre).norm() <= lattice.ball_mm) {

@@ -15,6 +15,7 @@
 
 #include <Eigen/Geometry>
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -681,6 +682,34 @@ TEST(SurfaceIndex, CertifiedCellsWithGiantAndDegenerateTrianglesFarFromOrigin) {
     P.row(i) = Eigen::RowVector3d(1000 + rng.uniform(-30, 30), -700 + rng.uniform(-30, -15), 400 + rng.uniform(-0.5, 0.5));
   }
   expect_matches_brute_force(mesh, P, "giant, degenerate, far");
+}
+
+TEST(SurfaceIndex, CertifiedCellsWithNeedleTriangles) {
+  // A curved height field whose rows of triangles are 0.3 mm down to 5e-5 mm wide and 1 mm long
+  // (|n|/l² from 0.3 to 5e-5): the cells' plane-and-edge bound is used above |n|/l² = 1e-3 and
+  // replaced by "always test" below it; both must give the brute force's answer.
+  const std::array<double, 4> widths_mm{0.3, 0.002, 0.0002, 0.00005};
+  const int nx = 30, ny = 40;
+  TriMesh mesh;
+  mesh.V.resize(nx * ny, 3);
+  double y = 0;
+  for (int j = 0; j < ny; ++j) {
+    for (int i = 0; i < nx; ++i) {
+      const double x = i;
+      mesh.V.row(j * nx + i) << x, y, 0.2 * std::sin(0.7 * x) + 0.1 * std::cos(1.3 * y);
+    }
+    y += widths_mm[static_cast<std::size_t>(j) % widths_mm.size()];
+  }
+  mesh.F.resize(2 * (nx - 1) * (ny - 1), 3);
+  Eigen::Index f = 0;
+  for (int j = 0; j + 1 < ny; ++j) {
+    for (int i = 0; i + 1 < nx; ++i) {
+      const std::int32_t a = j * nx + i, b = a + 1, c = a + nx, d = c + 1;
+      mesh.F.row(f++) << a, b, d;
+      mesh.F.row(f++) << a, d, c;
+    }
+  }
+  expect_matches_brute_force(mesh, dense_scan(mesh, 25, 2000, 0.5), "needles");
 }
 
 TEST(SurfaceIndex, BadInputIsInvalidInput) {
