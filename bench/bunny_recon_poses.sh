@@ -32,10 +32,8 @@ data="${BUNNY:-$root/../shared/data/scans/stanford_bunny}"
 python=/usr/bin/python3
 
 if [[ ! -x "$build/app/osteon" ]]; then
-  if [[ ! -f "$build/build.ninja" ]]; then
-    cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
-  fi
-  ninja -C "$build" -j2 osteon >/dev/null
+  source "$root/bench/lib.sh"
+  build_targets "$build" osteon
 fi
 osteon="$build/app/osteon"
 

@@ -18,11 +18,9 @@ repeats="${REPEATS:-5}"
 python=/usr/bin/python3
 timer="$build/bench/osteon_ply_read_timer"
 
-if [[ ! -f "$build/build.ninja" ]]; then
-  cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DOSTEON_BUILD_BENCHMARKS=ON >/dev/null
-fi
-ninja -C "$build" -j2 osteon_ply_read_timer >/dev/null
-"$python" -c "import open3d" 2>/dev/null || { echo "error: $python has no open3d (apt-get install python3-open3d)" >&2; exit 1; }
+source "$root/bench/lib.sh"
+build_targets "$build" osteon_ply_read_timer
+require_open3d
 
 work="$(mktemp -d "${TMPDIR:-/tmp}/osteon_ply_vs_open3d.XXXXXX")"
 trap 'rm -rf "$work"' EXIT

@@ -24,10 +24,8 @@ lods="${LODS:-0.5:0.05 1:0.1 2:0.2}"
 levels="${LEVELS:-3}"
 python=/usr/bin/python3
 
-if [[ ! -f "$build/build.ninja" ]]; then
-  cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DOSTEON_BUILD_BENCHMARKS=ON >/dev/null
-fi
-ninja -C "$build" -j2 osteon osteon_distance_bench_data >/dev/null
+source "$root/bench/lib.sh"
+build_targets "$build" osteon osteon_distance_bench_data
 osteon="$build/app/osteon"
 generate="$build/bench/osteon_distance_bench_data"
 

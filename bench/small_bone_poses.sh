@@ -42,10 +42,8 @@ truth="$root/bench/recon_truth.py"
 if [[ -n "${OSTEON:-}" ]]; then
   osteon="$OSTEON"
 else
-  if [[ ! -f "$build/build.ninja" ]]; then
-    cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DOSTEON_BUILD_BENCHMARKS=ON >/dev/null
-  fi
-  ninja -C "$build" -j2 osteon >/dev/null
+  source "$root/bench/lib.sh"
+  build_targets "$build" osteon
   osteon="$build/app/osteon"
 fi
 
