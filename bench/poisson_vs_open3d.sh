@@ -8,7 +8,7 @@
 # What it does (deterministic: same files every run):
 #  1. Builds `osteon` (Release, -DOSTEON_BUILD_BENCHMARKS=ON).
 #  2. In a temporary folder deleted at exit (about 0.3 GB): `osteon scan-sim` of
-#     fixtures/bones/tibia_L_VHF.ply (seed 1, two passes turned 180 degrees, 0.5 mm spacing,
+#     fixtures/bones/tibia_L_VHF.ply (seed 1, two passes turned 180 degrees, $SPACING mm spacing,
 #     35 micron noise, 0.1% outliers, slab and plasticine; about 1.15M bone points), each pass
 #     cleaned by `osteon clean` and moved into the mesh frame with its true pose
 #     (convert --transform truth.json#/passes/N/mesh_from_pass, as scripts/demo does).
@@ -19,7 +19,9 @@
 #       and normals (read with numpy from the same PLY files), mesh written to PLY.
 #  4. Accuracy: `osteon distance` from every vertex of each mesh to the true mesh; mean, P99 and
 #     max over all vertices, and for osteon also over its supported vertices (unsupported = 0).
-# Environment: DEPTH (default 10), REPEATS (default 1) runs per tool, best wall time kept.
+# Environment: DEPTH (default 10), REPEATS (default 1) runs per tool, best wall time kept,
+# SPACING (default 0.5) the scanner's ray spacing in mm (`scan-sim --spacing-mm`): 0.27 gives
+# about 6.6M raw points, 3.9M after cleaning, the paper-scale case of bench/recon_paper_scale.sh.
 # Open3D is run with /usr/bin/python3 on purpose: a `python3` earlier on PATH may have no open3d.
 set -euo pipefail
 
@@ -27,6 +29,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${1:-$root/build-bench}"
 depth="${DEPTH:-10}"
 repeats="${REPEATS:-1}"
+spacing="${SPACING:-0.5}"
 python=/usr/bin/python3
 
 if [[ ! -f "$build/build.ninja" ]]; then
@@ -97,7 +100,7 @@ peak_mb() { awk -F': ' '/Maximum resident set size/ {printf "%.0f", $2 / 1024}' 
 json() { "$python" -c "import json,sys; j=json.load(open(sys.argv[1])); print(eval(sys.argv[2], {}, {'j': j}))" "$1" "$2"; }
 
 echo "simulating two scan passes of the tibia..." >&2
-"$osteon" scan-sim "$bone" --out "$work/scan" --seed 1 >&2
+"$osteon" scan-sim "$bone" --out "$work/scan" --seed 1 --spacing-mm "$spacing" >&2
 clouds=()
 for i in 1 2; do
   "$osteon" clean "$work/scan/pass$i.ply" --out "$work/pass${i}_clean.ply" >/dev/null
@@ -138,7 +141,7 @@ points="$(json "$work/ours.json" "j['points']")"
 cores="$(nproc)"
 echo
 echo "Screened Poisson, depth $depth, $points points (two cleaned virtual-scanner passes of the tibia, mesh frame), $cores cores"
-echo "command: $0 $*   (DEPTH=$depth, REPEATS=$repeats)"
+echo "command: $0 $*   (DEPTH=$depth, REPEATS=$repeats, SPACING=$spacing)"
 printf '%-34s %14s %14s %14s\n' "" "osteon" "osteon --nondet" "Open3D 0.16"
 printf '%-34s %14s %14s %14s\n' "solver threads" "$(json "$work/ours.json" "j['engine']['threads']")" \
   "$(json "$work/ours_mt.json" "j['engine']['threads']")" "$cores"

@@ -13,7 +13,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <exception>
+#include <future>
 #include <memory>
 #include <mutex>
 #include <numeric>
@@ -21,6 +23,11 @@
 #include <thread>
 #include <tuple>
 #include <vector>
+
+#include <malloc.h>
+#include <pthread.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 #include "detail/kd_tree.h"
 #include "osteon/core/error.h"
@@ -37,6 +44,9 @@ constexpr std::int64_t kMinPoints = 10;
 constexpr std::int64_t kSpacingSample = 200000;
 // Retries with a doubled cube when the surface leaves it.
 constexpr int kMaxEnlargements = 2;
+// The engine's peak memory per input point at depth 10 on bone scans, with margin (measured 340
+// bytes: 390 MB for 1.15M points); only sizes the heap's growth ahead (address space).
+constexpr std::size_t kEngineBytesPerPoint = 512;
 
 std::string number(double value) {
   char text[32];
@@ -63,6 +73,112 @@ class QuietOpen3D {
  private:
   open3d::utility::VerbosityLevel saved_;
 };
+
+// glibc's malloc maps every block above its mmap threshold (128 KiB at first) afresh, unmaps it
+// when freed and trims the heap top, and Kazhdan's code allocates and frees hundreds of MB of
+// octree arrays: 145k page faults in a 1.15M-point solve. During the call the main heap serves
+// blocks up to glibc's 32 MiB ceiling, keeps what is freed, is grown ahead by the engine's
+// expected peak and advised for transparent huge pages (THP "madvise" mode, Debian's default):
+// 47k faults and about 9% less CPU time (docs/recon.md "Where the engine's time went").
+// Addresses do not change the engine's output: ASLR moves them every run, and the single-threaded
+// output is bit-identical from run to run. Afterwards M_TOP_PAD and M_TRIM_THRESHOLD are glibc's
+// defaults again and the heap is trimmed; the mmap threshold stays at 32 MiB, where glibc's own
+// dynamic threshold ends up after the first large free anyway.
+class EngineHeap {
+ public:
+  explicit EngineHeap(std::size_t expected_bytes) {
+    // mallopt takes an int: the pad is at most 1 GiB (the heap grows again, unadvised, beyond).
+    const int pad = static_cast<int>(std::clamp<std::size_t>(expected_bytes, std::size_t{256} << 20, std::size_t{1} << 30));
+    mallopt(M_MMAP_THRESHOLD, kMaxMmapThreshold);
+    mallopt(M_TRIM_THRESHOLD, pad);
+    mallopt(M_TOP_PAD, pad);
+    // Blocks just below the threshold until the heap grows (by the pad); untouched, they cost
+    // no memory. A call from a thread with its own arena (not the brk heap) only gets the
+    // thresholds.
+    char* const brk_before = static_cast<char*>(sbrk(0));
+    std::vector<char*> probes;
+    for (int i = 0; i < 64; ++i) {
+      char* const p = static_cast<char*>(std::malloc(kMaxMmapThreshold - (1 << 20)));
+      if (!p) break;
+      probes.push_back(p);
+      if (p >= static_cast<char*>(sbrk(0)) || static_cast<char*>(sbrk(0)) != brk_before) break;
+    }
+    char* const brk_after = static_cast<char*>(sbrk(0));
+    char* low = brk_after;
+    for (char* p : probes) {
+      if (p < brk_after) low = std::min(low, p);
+      std::free(p);
+    }
+    constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+    char* const start = reinterpret_cast<char*>((reinterpret_cast<std::uintptr_t>(low) + kHuge - 1) & ~(kHuge - 1));
+    if (brk_after != brk_before && start < brk_after)
+      madvise(start, static_cast<std::size_t>(brk_after - start), MADV_HUGEPAGE);
+  }
+  ~EngineHeap() {
+    constexpr int kDefault = 128 * 1024;  // mallopt(3): the defaults of M_TOP_PAD, M_TRIM_THRESHOLD
+    mallopt(M_TOP_PAD, kDefault);
+    mallopt(M_TRIM_THRESHOLD, kDefault);
+    malloc_trim(0);
+  }
+  EngineHeap(const EngineHeap&) = delete;
+  EngineHeap& operator=(const EngineHeap&) = delete;
+
+ private:
+  static constexpr int kMaxMmapThreshold = 32 << 20;  // glibc's ceiling on 64-bit
+};
+
+// Kazhdan's iso-surface extractor starts std::async threads as it sweeps the slices: 18 423
+// threads for the tibia's 1.15M points at depth 10, even with n_threads = 1. glibc caches the
+// stacks of exited threads up to 40 MiB in all, four of the default 8 MiB, so most of them got a
+// fresh stack (mmap, munmap, page faults) and its static TLS block initialised anew: 95 KB in
+// osteon (CGAL's Mesh_3, glog and metis), 1.6 KB in Open3D's Python process. This, not the call,
+// made the engine slower in osteon than in Python: 388k page faults against 160k, 6.5 s of sys
+// time against 3. With 1 MiB stacks the cache keeps them: 145k faults, 2.3 s sys, the solve a
+// third faster. The threads do slice bookkeeping (and OpenMP's workers, created under this
+// default in the non-deterministic mode, loop over nodes), far from 1 MiB of stack. The process
+// default is restored afterwards; threads created elsewhere meanwhile get 1 MiB too (TBB's
+// workers set their own size).
+class EngineThreadStacks {
+ public:
+  EngineThreadStacks() {
+    pthread_attr_t attr;
+    if (pthread_getattr_default_np(&attr) != 0) return;
+    std::size_t size = 0;
+    if (pthread_attr_getstacksize(&attr, &size) == 0) {
+      saved_ = size;
+      if (size > kStackBytes && pthread_attr_setstacksize(&attr, kStackBytes) == 0)
+        changed_ = pthread_setattr_default_np(&attr) == 0;
+    }
+    pthread_attr_destroy(&attr);
+  }
+  ~EngineThreadStacks() {
+    if (!changed_) return;
+    pthread_attr_t attr;
+    if (pthread_getattr_default_np(&attr) != 0) return;
+    if (pthread_attr_setstacksize(&attr, saved_) == 0) pthread_setattr_default_np(&attr);
+    pthread_attr_destroy(&attr);
+  }
+  EngineThreadStacks(const EngineThreadStacks&) = delete;
+  EngineThreadStacks& operator=(const EngineThreadStacks&) = delete;
+
+ private:
+  static constexpr std::size_t kStackBytes = std::size_t{1} << 20;
+  std::size_t saved_ = 0;
+  bool changed_ = false;
+};
+
+// Reserves room for n elements (untouched) and advises it for transparent huge pages before it is
+// written: the engine's copy of a 3.95M-point cloud (190 MB) took 0.65 s to fill on 4 KiB pages,
+// nearly all of it in page faults.
+template <class T, class Allocator>
+void reserve_on_huge_pages(std::vector<T, Allocator>& v, std::size_t n) {
+  v.reserve(n);
+  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+  const auto begin = reinterpret_cast<std::uintptr_t>(v.data());
+  const std::uintptr_t first = (begin + kHuge - 1) & ~(kHuge - 1);
+  const std::uintptr_t last = (begin + n * sizeof(T)) & ~(kHuge - 1);
+  if (last > first) madvise(reinterpret_cast<void*>(first), last - first, MADV_HUGEPAGE);
+}
 
 int resolve_threads(int threads) {
   if (threads > 0) return threads;
@@ -114,6 +230,48 @@ std::size_t drop_degenerate(TriMesh& m) {
   m.V = std::move(V);
   m.F = std::move(F);
   return removed;
+}
+
+// What the support labelling needs from the cloud alone: its k-d tree and median spacing.
+struct CloudSupport {
+  std::unique_ptr<detail::RadiusIndex> index;
+  double median_spacing_mm = 0;
+};
+
+// threads == 1: serial, no TBB (it then runs beside the engine's single thread). The result is
+// the same for any count: every spacing is computed on its own, the median by nth_element.
+CloudSupport cloud_support(const Points3& P, int threads) {
+  const std::int64_t n = P.rows();
+  std::vector<std::int64_t> rows(static_cast<std::size_t>(n));
+  std::iota(rows.begin(), rows.end(), std::int64_t{0});
+  CloudSupport s;
+  s.index = std::make_unique<detail::RadiusIndex>(P, std::move(rows));
+  // Median spacing: distance of every stride-th point to its nearest other point (k = 2: the
+  // point itself comes first at distance 0; only distances are used, ties cannot change it).
+  const std::int64_t stride = std::max<std::int64_t>(1, (n + kSpacingSample - 1) / kSpacingSample);
+  const std::int64_t n_spacing = (n + stride - 1) / stride;
+  std::vector<double> spacing(static_cast<std::size_t>(n_spacing));
+  const auto spacing_of = [&](std::int64_t begin, std::int64_t end) {
+    std::vector<std::uint32_t> positions;
+    std::vector<double> distances_sq;
+    for (std::int64_t k = begin; k != end; ++k) {
+      s.index->nearest_k(P.row(k * stride).transpose(), 2, positions, distances_sq);
+      spacing[static_cast<std::size_t>(k)] = distances_sq.size() == 2 ? std::sqrt(distances_sq[1]) : 0.0;
+    }
+  };
+  if (threads <= 1) {
+    spacing_of(0, n_spacing);
+  } else {
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, n_spacing, 1024),
+                        [&](const tbb::blocked_range<std::int64_t>& range) { spacing_of(range.begin(), range.end()); });
+    });
+  }
+  const auto mid = spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2);
+  std::nth_element(spacing.begin(), mid, spacing.end());
+  s.median_spacing_mm = *mid;
+  return s;
 }
 
 }  // namespace
@@ -168,12 +326,18 @@ PoissonResult reconstruct_poisson(const PointCloud& cloud, const PoissonOptions&
   // the box centre first keeps float's 24 bits for the shape, not for the offset from the origin.
   const Eigen::Vector3d centre = 0.5 * (box.min_mm + box.max_mm);
   open3d::geometry::PointCloud engine_cloud;
-  engine_cloud.points_.resize(static_cast<std::size_t>(n));
-  engine_cloud.normals_.resize(static_cast<std::size_t>(n));
+  reserve_on_huge_pages(engine_cloud.points_, static_cast<std::size_t>(n));
+  reserve_on_huge_pages(engine_cloud.normals_, static_cast<std::size_t>(n));
   for (std::int64_t i = 0; i < n; ++i) {
-    engine_cloud.points_[static_cast<std::size_t>(i)] = cloud.P.row(i).transpose() - centre;
-    engine_cloud.normals_[static_cast<std::size_t>(i)] = cloud.N.row(i).transpose();
+    engine_cloud.points_.emplace_back(cloud.P.row(i).transpose() - centre);
+    engine_cloud.normals_.emplace_back(cloud.N.row(i).transpose());
   }
+
+  // In the deterministic mode the engine runs on one thread, so the cloud's half of the support
+  // labelling (k-d tree, median spacing) is built meanwhile on a second one when `threads` allows.
+  std::future<CloudSupport> support_ahead;
+  if (r.engine_threads == 1 && threads > 1)
+    support_ahead = std::async(std::launch::async, [&cloud] { return cloud_support(cloud.P, 1); });
 
   // Kazhdan's cube spans scale * the samples' bounding box: where the surface must close over an
   // unsampled region reaching beyond the box (a missing cap), the cube cuts it open. Then the
@@ -190,6 +354,8 @@ PoissonResult reconstruct_poisson(const PointCloud& cloud, const PoissonOptions&
     try {
       const std::lock_guard<std::mutex> lock(engine_mutex());
       const QuietOpen3D quiet;
+      const EngineThreadStacks stacks;
+      const EngineHeap heap(kEngineBytesPerPoint * static_cast<std::size_t>(n));
       std::vector<double> densities;
       std::tie(out, densities) = open3d::geometry::TriangleMesh::CreateFromPointCloudPoisson(
           engine_cloud, static_cast<std::size_t>(depth), 0.0f, static_cast<float>(scale), o.linear_fit,
@@ -264,14 +430,10 @@ PoissonResult reconstruct_poisson(const PointCloud& cloud, const PoissonOptions&
 
   // Support labelling: distance from each vertex to its nearest input point.
   const Clock::time_point label_start = Clock::now();
-  std::vector<std::int64_t> rows(static_cast<std::size_t>(n));
-  std::iota(rows.begin(), rows.end(), std::int64_t{0});
-  const detail::RadiusIndex index(cloud.P, std::move(rows));
+  const CloudSupport cs = support_ahead.valid() ? support_ahead.get() : cloud_support(cloud.P, threads);
+  const detail::RadiusIndex& index = *cs.index;
   const Eigen::Index nv = mesh.V.rows();
   Eigen::VectorXd support(nv);
-  const std::int64_t stride = std::max<std::int64_t>(1, (n + kSpacingSample - 1) / kSpacingSample);
-  const std::int64_t n_spacing = (n + stride - 1) / stride;
-  std::vector<double> spacing(static_cast<std::size_t>(n_spacing));
   tbb::task_arena arena(threads);
   arena.execute([&] {
     tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, nv, 1024), [&](const tbb::blocked_range<Eigen::Index>& range) {
@@ -282,20 +444,8 @@ PoissonResult reconstruct_poisson(const PointCloud& cloud, const PoissonOptions&
         support[v] = std::sqrt(distance_sq);
       }
     });
-    // Median spacing: distance of every stride-th point to its nearest other point (k = 2: the
-    // point itself comes first at distance 0; only distances are used, ties cannot change it).
-    tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, n_spacing, 1024), [&](const tbb::blocked_range<std::int64_t>& range) {
-      std::vector<std::uint32_t> positions;
-      std::vector<double> distances_sq;
-      for (std::int64_t k = range.begin(); k != range.end(); ++k) {
-        index.nearest_k(cloud.P.row(k * stride).transpose(), 2, positions, distances_sq);
-        spacing[static_cast<std::size_t>(k)] = distances_sq.size() == 2 ? std::sqrt(distances_sq[1]) : 0.0;
-      }
-    });
   });
-  const auto mid = spacing.begin() + static_cast<std::ptrdiff_t>(spacing.size() / 2);
-  std::nth_element(spacing.begin(), mid, spacing.end());
-  r.median_spacing_mm = *mid;
+  r.median_spacing_mm = cs.median_spacing_mm;
   r.unsupported_distance_mm = o.unsupported_distance_mm > 0
                                   ? o.unsupported_distance_mm
                                   : std::max(4.0 * r.median_spacing_mm, 1.5 * r.cell_width_mm);

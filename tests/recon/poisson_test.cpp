@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <pthread.h>
 
 #include <algorithm>
 #include <cmath>
@@ -152,14 +153,28 @@ TEST(Poisson, MissingCapIsUnsupported) {
   EXPECT_GT(r.unsupported_vertices, cap_vertices);
 }
 
+std::size_t default_thread_stack_bytes() {
+  pthread_attr_t attr;
+  EXPECT_EQ(pthread_getattr_default_np(&attr), 0);
+  std::size_t size = 0;
+  EXPECT_EQ(pthread_attr_getstacksize(&attr, &size), 0);
+  pthread_attr_destroy(&attr);
+  return size;
+}
+
+// threads = 1 builds the k-d tree after the engine, threads > 1 beside it (the engine on one
+// thread either way): the same mesh and fields to the bit, run after run. The engine's 1 MiB
+// thread stacks are the process default only during the call.
 TEST(Poisson, BitIdenticalForAnyThreadCountAndRun) {
   const PointCloud cloud = sphere_samples(5000);
   PoissonOptions o = options(6);
+  const std::size_t stack_before = default_thread_stack_bytes();
   o.threads = 1;
   const PoissonResult a = reconstruct_poisson(cloud, o);
   o.threads = 2;
   const PoissonResult b = reconstruct_poisson(cloud, o);
   const PoissonResult c = reconstruct_poisson(cloud, o);
+  EXPECT_EQ(default_thread_stack_bytes(), stack_before);
   EXPECT_EQ(a.engine_threads, 1);
   EXPECT_EQ(b.engine_threads, 1);
   for (const PoissonResult* x : {&b, &c}) {
@@ -167,8 +182,11 @@ TEST(Poisson, BitIdenticalForAnyThreadCountAndRun) {
     ASSERT_EQ(x->mesh.F.rows(), a.mesh.F.rows());
     EXPECT_TRUE(x->mesh.V == a.mesh.V);
     EXPECT_TRUE(x->mesh.F == a.mesh.F);
+    ASSERT_EQ(x->mesh.scalars.size(), 2u);
     EXPECT_TRUE(x->mesh.scalars[0].values == a.mesh.scalars[0].values);
+    EXPECT_TRUE(x->mesh.scalars[1].values == a.mesh.scalars[1].values);
     EXPECT_EQ(x->unsupported_area_share, a.unsupported_area_share);
+    EXPECT_EQ(x->unsupported_distance_mm, a.unsupported_distance_mm);
     EXPECT_EQ(x->median_spacing_mm, a.median_spacing_mm);
   }
 }

@@ -77,7 +77,9 @@ struct PoissonResult {
   std::size_t n_removed_faces = 0;     ///< degenerate faces dropped from the engine's output
   int engine_threads = 0;              ///< threads the Poisson solver actually ran on
   double solve_seconds = 0;            ///< the engine's wall time [s]
-  double label_seconds = 0;            ///< support labelling [s]
+  /// Support labelling after the engine [s]. In the deterministic mode with threads > 1 the
+  /// k-d tree of the input and the median spacing are built beside the engine and not counted.
+  double label_seconds = 0;
   double seconds = 0;                  ///< whole call, wall time [s] (the only non-deterministic fields)
   Diagnostics diagnostics;
 };
