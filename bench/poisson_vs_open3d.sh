@@ -32,12 +32,10 @@ repeats="${REPEATS:-1}"
 spacing="${SPACING:-0.5}"
 python=/usr/bin/python3
 
-if [[ ! -f "$build/build.ninja" ]]; then
-  cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DOSTEON_BUILD_BENCHMARKS=ON >/dev/null
-fi
-ninja -C "$build" -j2 osteon >/dev/null
+source "$root/bench/lib.sh"
+build_targets "$build" osteon
 osteon="$build/app/osteon"
-"$python" -c "import open3d" 2>/dev/null || { echo "error: $python has no open3d (apt-get install python3-open3d)" >&2; exit 1; }
+require_open3d
 
 work="$(mktemp -d "${TMPDIR:-/tmp}/osteon_poisson_vs_open3d.XXXXXX")"
 trap 'rm -rf "$work"' EXIT
