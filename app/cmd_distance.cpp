@@ -246,7 +246,10 @@ void run_distance(const DistanceCommand& c) {
 
   auto phase = Clock::now();
   const double cpu_start = process_cpu_s();
-  const PointCloud scan = read_point_cloud(c.scan_path, read);
+  // Only --out and --colored carry the scan's normals and fields; without them they are not read.
+  ReadOptions scan_read = read;
+  scan_read.positions_only = c.out_path.empty() && c.colored_path.empty();
+  const PointCloud scan = read_point_cloud(c.scan_path, scan_read);
   const double load_scan_s = seconds_since(phase);
   if (scan.n_points() == 0) throw InvalidInput("scan '" + c.scan_path + "' holds no points");
   phase = Clock::now();

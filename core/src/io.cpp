@@ -126,9 +126,10 @@ void require_positive_scale(double scale, const std::string& path) {
   }
 }
 
-GeometryData dispatch_read(std::string_view bytes, const std::string& path, FileFormat format) {
+GeometryData dispatch_read(std::string_view bytes, const std::string& path, FileFormat format,
+                           bool positions_only) {
   switch (format) {
-    case FileFormat::Ply: return detail::read_ply(bytes, path);
+    case FileFormat::Ply: return detail::read_ply(bytes, path, positions_only);
     case FileFormat::Obj: return detail::read_obj(bytes, path);
     case FileFormat::Stl: return detail::read_stl(bytes, path);
     case FileFormat::Off: return detail::read_off(bytes, path);
@@ -152,8 +153,14 @@ FileFormat choose_format(std::string_view bytes, std::uint64_t size, const std::
                             "a text point list, and the extension does not say");
 }
 
-void finish(GeometryData& data, const std::string& path, std::uint64_t size, double scale) {
+void finish(GeometryData& data, const std::string& path, std::uint64_t size, const ReadOptions& options) {
   data.info.path = path;
+  if (options.positions_only) {  // PLY never read them; the other readers did
+    data.mesh.N.resize(0, 3);
+    data.mesh.C.resize(0, 3);
+    data.mesh.scalars.clear();
+  }
+  const double scale = options.scale_to_mm;
   // Readers say where ("line 14: ..."); the user also needs to know which file.
   for (Diagnostic& d : data.diagnostics) {
     if (d.message.rfind(path + ": ", 0) != 0) d.message = path + ": " + d.message;
@@ -279,13 +286,13 @@ GeometryData read_geometry(const std::string& path, const ReadOptions& options) 
   if (format == FileFormat::Pcd) {
     GeometryData data = detail::read_pcd_file(path);
     std::error_code ec;
-    finish(data, path, std::filesystem::file_size(path, ec), options.scale_to_mm);
+    finish(data, path, std::filesystem::file_size(path, ec), options);
     return data;
   }
   const detail::FileBytes bytes = detail::FileBytes::load(path);
   if (bytes.view().empty()) throw FileError(path, "", "file is empty");
-  GeometryData data = dispatch_read(bytes.view(), path, format);
-  finish(data, path, bytes.view().size(), options.scale_to_mm);
+  GeometryData data = dispatch_read(bytes.view(), path, format, options.positions_only);
+  finish(data, path, bytes.view().size(), options);
   return data;
 }
 
@@ -293,8 +300,8 @@ GeometryData read_geometry_from_memory(std::string_view bytes, const std::string
                                        const ReadOptions& options) {
   require_positive_scale(options.scale_to_mm, name);
   const FileFormat format = options.format ? *options.format : choose_format(bytes, bytes.size(), name);
-  GeometryData data = dispatch_read(bytes, name, format);
-  finish(data, name, bytes.size(), options.scale_to_mm);
+  GeometryData data = dispatch_read(bytes, name, format, options.positions_only);
+  finish(data, name, bytes.size(), options);
   return data;
 }
 

@@ -409,7 +409,8 @@ void check_counts_fit(const Header& header, std::size_t file_size, const std::st
 }
 
 // What to do with each vertex property.
-enum class Sink : std::uint8_t { Coordinate, Normal, Colour, Scalar, SkipList };
+// Skip: a value the caller did not ask for (ReadOptions::positions_only); SkipList: a list.
+enum class Sink : std::uint8_t { Coordinate, Normal, Colour, Scalar, Skip, SkipList };
 
 struct VertexOp {
   Sink sink = Sink::Scalar;
@@ -427,8 +428,10 @@ inline std::uint8_t to_colour(double value, PlyType type) {
 
 class PlyBodyReader {
  public:
-  PlyBodyReader(std::string_view bytes, const std::string& path, const Header& header, GeometryData& out)
-      : bytes_(bytes),
+  PlyBodyReader(std::string_view bytes, const std::string& path, const Header& header, GeometryData& out,
+                bool positions_only)
+      : positions_only_(positions_only),
+        bytes_(bytes),
         path_(path),
         header_(header),
         out_(out),
@@ -579,8 +582,8 @@ class PlyBodyReader {
         return i >= 0 && !element.properties[static_cast<std::size_t>(i)].is_list;
       });
     };
-    const bool has_normals = complete(normal);
-    const bool has_colours = complete(colour);
+    const bool has_normals = !positions_only_ && complete(normal);
+    const bool has_colours = !positions_only_ && complete(colour);
 
     ops_.assign(element.properties.size(), VertexOp{});
     std::size_t offset = 0;
@@ -609,6 +612,8 @@ class PlyBodyReader {
       } else if (has_colours && column_in(colour) >= 0) {
         op.sink = Sink::Colour;
         op.column = column_in(colour);
+      } else if (positions_only_) {
+        op.sink = Sink::Skip;
       } else {
         op.sink = Sink::Scalar;
         op.column = static_cast<int>(out_.mesh.scalars.size());
@@ -666,6 +671,7 @@ class PlyBodyReader {
         targets_.colours[3 * r + static_cast<std::size_t>(op.column)] = to_colour(value, op.type);
         return true;
       case Sink::Scalar: targets_.scalars[static_cast<std::size_t>(op.column)][r] = value; return true;
+      case Sink::Skip:
       case Sink::SkipList: return true;
     }
     return true;
@@ -1051,6 +1057,7 @@ class PlyBodyReader {
     }
   }
 
+  bool positions_only_;  // ReadOptions::positions_only
   std::string_view bytes_;
   const std::string& path_;
   const Header& header_;
@@ -1081,7 +1088,7 @@ FileInfo describe(const Header& header) {
 
 }  // namespace
 
-GeometryData read_ply(std::string_view bytes, const std::string& path) {
+GeometryData read_ply(std::string_view bytes, const std::string& path, bool positions_only) {
   if (bytes.empty()) throw FileError(path, "", "file is empty");
   const Header header = parse_header(bytes, path);
   check_element_structure(header, path);
@@ -1096,7 +1103,7 @@ GeometryData read_ply(std::string_view bytes, const std::string& path) {
   }
   GeometryData data;
   data.info = describe(header);
-  PlyBodyReader(bytes, path, header, data).read();
+  PlyBodyReader(bytes, path, header, data, positions_only).read();
   return data;
 }
 

@@ -654,6 +654,67 @@ TEST(PlyReader, ParallelDecodeReportsTheFirstBadVertex) {
   EXPECT_EQ(e.location(), "byte " + std::to_string(header.size() + 70001 * 24));
 }
 
+TEST(PlyReader, PositionsOnlySkipsNormalsColoursAndScalars) {
+  ReadOptions positions;
+  positions.positions_only = true;
+  // Binary with every kind of property in a scrambled order: the same coordinates as a full read.
+  const std::string header =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty uchar red\nproperty float nx\n"
+      "property double z\nproperty float quality\nproperty float ny\nproperty uchar green\nproperty float x\n"
+      "property float nz\nproperty uchar blue\nproperty float y\nelement face 1\n"
+      "property list uchar int vertex_indices\nend_header\n";
+  Bytes b(true);
+  for (int i = 0; i < 3; ++i) {
+    b.put<std::uint8_t>(1).put<float>(0.6f).put<double>(0.5 * i).put<float>(7.0f).put<float>(0.8f);
+    b.put<std::uint8_t>(2).put<float>(1.0f + static_cast<float>(i)).put<float>(0.0f).put<std::uint8_t>(3);
+    b.put<float>(-2.0f * static_cast<float>(i));
+  }
+  b.put<std::uint8_t>(3).put<std::int32_t>(0).put<std::int32_t>(1).put<std::int32_t>(2);
+  const GeometryData full = read_bytes(header + b.text);
+  const GeometryData only = read_geometry_from_memory(header + b.text, "memory.ply", positions);
+  ASSERT_TRUE(full.mesh.has_normals() && full.mesh.has_colors());
+  ASSERT_EQ(full.mesh.scalars.size(), 1u);
+  EXPECT_EQ(only.mesh.V, full.mesh.V);
+  EXPECT_EQ(only.mesh.F, full.mesh.F);
+  EXPECT_FALSE(only.mesh.has_normals());
+  EXPECT_FALSE(only.mesh.has_colors());
+  EXPECT_TRUE(only.mesh.scalars.empty());
+  // ASCII, and a non-PLY format (dropped after reading): the same.
+  const std::string ascii =
+      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+      "property float nx\nproperty float ny\nproperty float nz\nproperty float confidence\nend_header\n"
+      "1 2 3 0 0 1 0.5\n4 5 6 0 1 0 0.25\n";
+  const GeometryData text = read_geometry_from_memory(ascii, "memory.ply", positions);
+  EXPECT_EQ(text.mesh.V, read_bytes(ascii).mesh.V);
+  EXPECT_FALSE(text.mesh.has_normals());
+  EXPECT_TRUE(text.mesh.scalars.empty());
+  const std::string obj = "v 1 2 3\nv 4 5 6\nv 7 8 10\nvn 0 0 1\nvn 0 0 1\nvn 0 0 1\nf 1//1 2//2 3//3\n";
+  ASSERT_TRUE(read_bytes(obj, "memory.obj").mesh.has_normals());
+  const GeometryData obj_only = read_geometry_from_memory(obj, "memory.obj", positions);
+  EXPECT_EQ(obj_only.mesh.V.rows(), 3);
+  EXPECT_EQ(obj_only.mesh.F.rows(), 1);
+  EXPECT_FALSE(obj_only.mesh.has_normals());
+  // Skipped normals are not checked, coordinates still are: in the file where vertex 70001's
+  // normal is Inf and vertex 250000's y is NaN, a positions-only read names vertex 250000.
+  const int n = 300000;
+  Bytes big(false);
+  for (int i = 0; i < n; ++i) {
+    const float bad = std::numeric_limits<float>::quiet_NaN();
+    big.put<float>(static_cast<float>(i)).put<float>(i == 250000 ? bad : 1.0f).put<float>(2);
+    big.put<float>(0).put<float>(0).put<float>(i == 70001 ? std::numeric_limits<float>::infinity() : 1.0f);
+  }
+  const std::string big_header =
+      "ply\nformat binary_little_endian 1.0\nelement vertex " + std::to_string(n) +
+      "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\n"
+      "property float nz\nend_header\n";
+  try {
+    read_geometry_from_memory(big_header + big.text, "big.ply", positions);
+    ADD_FAILURE() << "no FileError";
+  } catch (const FileError& e) {
+    EXPECT_EQ(e.problem(), "vertex 250000: coordinate is not finite (NaN or Inf)");
+  }
+}
+
 TEST(PlyReader, LargeBinaryMatchesAscii) {
   Rng rng(11);
   const int n = 100000;

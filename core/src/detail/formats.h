@@ -36,7 +36,8 @@ struct MeshView {
   bool has_colors() const { return C.rows() > 0; }
 };
 
-GeometryData read_ply(std::string_view bytes, const std::string& path);
+/// positions_only: see ReadOptions::positions_only.
+GeometryData read_ply(std::string_view bytes, const std::string& path, bool positions_only = false);
 GeometryData read_obj(std::string_view bytes, const std::string& path);
 GeometryData read_stl(std::string_view bytes, const std::string& path);
 GeometryData read_off(std::string_view bytes, const std::string& path);

@@ -75,6 +75,10 @@ struct GeometryData {
 struct ReadOptions {
   std::optional<FileFormat> format;  ///< skip detection and read as this format
   double scale_to_mm = 1.0;          ///< coordinates are multiplied by this (1000 for metres); > 0
+  /// Only positions and faces: vertex normals, colours and scalar fields are dropped. PLY skips
+  /// them while reading (not stored, not checked for NaN), which saves their memory: a 6.7M-point
+  /// scan's normals are 160 MB of doubles. Other formats read them and drop them afterwards.
+  bool positions_only = false;
 };
 
 /// Reads any supported file. Throws FileError naming the file, the place and the problem.
