@@ -31,6 +31,7 @@
 
 #include "detail/kd_tree.h"
 #include "osteon/core/error.h"
+#include "osteon/core/memory.h"
 #include "osteon/core/topology.h"
 #include "osteon/core/validate.h"
 
@@ -167,17 +168,13 @@ class EngineThreadStacks {
   bool changed_ = false;
 };
 
-// Reserves room for n elements (untouched) and advises it for transparent huge pages before it is
-// written: the engine's copy of a 3.95M-point cloud (190 MB) took 0.65 s to fill on 4 KiB pages,
-// nearly all of it in page faults.
+// Reserves room for n elements and prepares its pages (huge, pre-faulted: osteon/core/memory.h)
+// before it is written: the engine's copy of a 3.95M-point cloud (190 MB) took 0.65 s to fill on
+// 4 KiB pages, nearly all of it in page faults.
 template <class T, class Allocator>
-void reserve_on_huge_pages(std::vector<T, Allocator>& v, std::size_t n) {
+void reserve_prepared(std::vector<T, Allocator>& v, std::size_t n) {
   v.reserve(n);
-  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
-  const auto begin = reinterpret_cast<std::uintptr_t>(v.data());
-  const std::uintptr_t first = (begin + kHuge - 1) & ~(kHuge - 1);
-  const std::uintptr_t last = (begin + n * sizeof(T)) & ~(kHuge - 1);
-  if (last > first) madvise(reinterpret_cast<void*>(first), last - first, MADV_HUGEPAGE);
+  prepare_for_writing(v.data(), n * sizeof(T));
 }
 
 int resolve_threads(int threads) {
@@ -326,8 +323,8 @@ PoissonResult reconstruct_poisson(const PointCloud& cloud, const PoissonOptions&
   // the box centre first keeps float's 24 bits for the shape, not for the offset from the origin.
   const Eigen::Vector3d centre = 0.5 * (box.min_mm + box.max_mm);
   open3d::geometry::PointCloud engine_cloud;
-  reserve_on_huge_pages(engine_cloud.points_, static_cast<std::size_t>(n));
-  reserve_on_huge_pages(engine_cloud.normals_, static_cast<std::size_t>(n));
+  reserve_prepared(engine_cloud.points_, static_cast<std::size_t>(n));
+  reserve_prepared(engine_cloud.normals_, static_cast<std::size_t>(n));
   for (std::int64_t i = 0; i < n; ++i) {
     engine_cloud.points_.emplace_back(cloud.P.row(i).transpose() - centre);
     engine_cloud.normals_.emplace_back(cloud.N.row(i).transpose());
