@@ -8,9 +8,11 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -23,23 +25,61 @@ namespace {
 // Index-order compensated sums: error independent of n, result independent of thread count.
 using CompensatedSum = detail::NeumaierSum;
 
+// The passes below run over every point of a scan (millions): they go in parallel over fixed
+// blocks of kSumBlock indices, each block summed in index order, the block sums then added in
+// block order. The blocks do not depend on the thread count, so neither does any result.
+constexpr Eigen::Index kSumBlock = 65536;
+
+// Compensated sums of `count` terms at once: term(i, add) calls add(k, x) for each sum k that
+// index i contributes x to.
+template <int count, typename Term>
+std::array<double, count> block_sums(Eigen::Index n, const Term& term) {
+  const Eigen::Index n_blocks = (n + kSumBlock - 1) / kSumBlock;
+  std::vector<std::array<CompensatedSum, count>> partial(static_cast<std::size_t>(n_blocks));
+  tbb::parallel_for(Eigen::Index{0}, n_blocks, [&](Eigen::Index b) {
+    std::array<CompensatedSum, count>& sums = partial[static_cast<std::size_t>(b)];
+    const auto add = [&sums](int k, double x) { sums[static_cast<std::size_t>(k)].add(x); };
+    for (Eigen::Index i = b * kSumBlock; i < std::min(n, (b + 1) * kSumBlock); ++i) term(i, add);
+  });
+  std::array<CompensatedSum, count> total{};
+  for (const auto& sums : partial) {
+    for (std::size_t k = 0; k < static_cast<std::size_t>(count); ++k) total[k].add(sums[k].value());
+  }
+  std::array<double, count> out{};
+  for (std::size_t k = 0; k < static_cast<std::size_t>(count); ++k) out[k] = total[k].value();
+  return out;
+}
+
+// The lowest index in [0, n) for which bad(i) holds, or n (deterministic, checked in parallel).
+template <typename Bad>
+Eigen::Index first_bad_index(Eigen::Index n, const Bad& bad) {
+  return tbb::parallel_reduce(
+      tbb::blocked_range<Eigen::Index>(0, n, kSumBlock), n,
+      [&](const tbb::blocked_range<Eigen::Index>& r, Eigen::Index first) {
+        for (Eigen::Index i = r.begin(); i < r.end() && i < first; ++i) {
+          if (bad(i)) return i;
+        }
+        return first;
+      },
+      [](Eigen::Index a, Eigen::Index b) { return std::min(a, b); });
+}
+
 void check_sample(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights,
                   const char* what) {
-  for (Eigen::Index i = 0; i < values.size(); ++i) {
-    if (!std::isfinite(values[i])) {
-      throw InvalidInput(std::string(what) + ": value " + std::to_string(i) + " is not finite");
-    }
+  const Eigen::Index bad_value = first_bad_index(values.size(), [&](Eigen::Index i) { return !std::isfinite(values[i]); });
+  if (bad_value < values.size()) {
+    throw InvalidInput(std::string(what) + ": value " + std::to_string(bad_value) + " is not finite");
   }
   if (!weights) return;
   if (weights->size() != values.size()) {
     throw InvalidInput(std::string(what) + ": " + std::to_string(weights->size()) + " weights for " +
                        std::to_string(values.size()) + " values");
   }
-  for (Eigen::Index i = 0; i < weights->size(); ++i) {
-    if (!std::isfinite((*weights)[i]) || (*weights)[i] < 0) {
-      throw InvalidInput(std::string(what) + ": weight " + std::to_string(i) + " must be finite and >= 0, got " +
-                         std::to_string((*weights)[i]));
-    }
+  const Eigen::Index bad_weight = first_bad_index(
+      weights->size(), [&](Eigen::Index i) { return !std::isfinite((*weights)[i]) || (*weights)[i] < 0; });
+  if (bad_weight < weights->size()) {
+    throw InvalidInput(std::string(what) + ": weight " + std::to_string(bad_weight) + " must be finite and >= 0, got " +
+                       std::to_string((*weights)[bad_weight]));
   }
 }
 
@@ -72,19 +112,24 @@ struct SortedSample {
 
   SortedSample(const Eigen::Ref<const Eigen::VectorXd>& values, const Eigen::VectorXd* weights) {
     const Eigen::Index n = values.size();
-    unit = true;
-    for (Eigen::Index i = 0; i < n && unit; ++i) {
-      if (weights && (*weights)[i] != 0 && (*weights)[i] != 1) unit = false;
-      if (values[i] == 0 && std::signbit(values[i])) unit = false;
-    }
+    unit = first_bad_index(n, [&](Eigen::Index i) {
+             return (weights && (*weights)[i] != 0 && (*weights)[i] != 1) || (values[i] == 0 && std::signbit(values[i]));
+           }) == n;
     if (unit) {
       std::vector<std::uint64_t> keys;
       resize_prepared(keys, static_cast<std::size_t>(weights ? (weights->array() > 0).count() : n));
-      std::size_t m = 0;
-      for (Eigen::Index i = 0; i < n; ++i) {
-        if (!weights || (*weights)[i] > 0) keys[m++] = order_key(values[i]);
+      if (weights) {
+        std::size_t kept = 0;
+        for (Eigen::Index i = 0; i < n; ++i) {
+          if ((*weights)[i] > 0) keys[kept++] = order_key(values[i]);
+        }
+      } else {
+        tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, kSumBlock), [&](const tbb::blocked_range<Eigen::Index>& r) {
+          for (Eigen::Index i = r.begin(); i < r.end(); ++i) keys[static_cast<std::size_t>(i)] = order_key(values[i]);
+        });
       }
       detail::radix_sort(keys);
+      const std::size_t m = keys.size();
       resize_prepared(x, m);
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, m, 65536), [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t k = r.begin(); k < r.end(); ++k) x[k] = from_order_key(keys[k]);
@@ -169,23 +214,22 @@ ValueSummary summarize_sorted(const Eigen::Ref<const Eigen::VectorXd>& values, c
   s.count = static_cast<std::int64_t>(sorted.x.size());
   if (s.count == 0 || !(sorted.total_weight > 0)) return ValueSummary{};
   s.total_weight = sorted.total_weight;
-  CompensatedSum sum, sum_sq;
-  for (Eigen::Index i = 0; i < values.size(); ++i) {
+  const auto [sum, sum_sq] = block_sums<2>(values.size(), [&](Eigen::Index i, const auto& add) {
     const double w = weights ? (*weights)[i] : 1.0;
-    if (w <= 0) continue;
-    sum.add(w * values[i]);
-    sum_sq.add(w * values[i] * values[i]);
-  }
-  s.mean = sum.value() / s.total_weight;
-  s.rms = std::sqrt(std::max(0.0, sum_sq.value() / s.total_weight));
+    if (w <= 0) return;
+    add(0, w * values[i]);
+    add(1, w * values[i] * values[i]);
+  });
+  s.mean = sum / s.total_weight;
+  s.rms = std::sqrt(std::max(0.0, sum_sq / s.total_weight));
   // Second pass around the mean: the one-pass formula E[x²] − mean² cancels badly.
-  CompensatedSum deviation_sq;
-  for (Eigen::Index i = 0; i < values.size(); ++i) {
+  const double mean = s.mean;
+  const double deviation_sq = block_sums<1>(values.size(), [&](Eigen::Index i, const auto& add) {
     const double w = weights ? (*weights)[i] : 1.0;
-    if (w <= 0) continue;
-    deviation_sq.add(w * (values[i] - s.mean) * (values[i] - s.mean));
-  }
-  s.sd = std::sqrt(std::max(0.0, deviation_sq.value() / s.total_weight));
+    if (w <= 0) return;
+    add(0, w * (values[i] - mean) * (values[i] - mean));
+  })[0];
+  s.sd = std::sqrt(std::max(0.0, deviation_sq / s.total_weight));
   s.min = sorted.x.front();
   s.max = sorted.x.back();
   s.p05 = sorted.quantile(0.05);
@@ -210,11 +254,10 @@ DistanceStatistics distance_statistics(const Eigen::Ref<const Eigen::VectorXd>& 
                                        const DistanceStatisticsOptions& options) {
   const char* what = "metrics::distance_statistics";
   check_sample(distances_mm, weights, what);
-  for (Eigen::Index i = 0; i < distances_mm.size(); ++i) {
-    if (distances_mm[i] < 0) {
-      throw InvalidInput(std::string(what) + ": distance " + std::to_string(i) + " is negative (" +
-                         std::to_string(distances_mm[i]) + " mm); pass signed values separately");
-    }
+  const Eigen::Index negative = first_bad_index(distances_mm.size(), [&](Eigen::Index i) { return distances_mm[i] < 0; });
+  if (negative < distances_mm.size()) {
+    throw InvalidInput(std::string(what) + ": distance " + std::to_string(negative) + " is negative (" +
+                       std::to_string(distances_mm[negative]) + " mm); pass signed values separately");
   }
   if (signed_mm && signed_mm->size() != distances_mm.size()) {
     throw InvalidInput(std::string(what) + ": " + std::to_string(signed_mm->size()) + " signed values for " +
@@ -244,15 +287,16 @@ DistanceStatistics distance_statistics(const Eigen::Ref<const Eigen::VectorXd>& 
   // of fresh memory).
   DistanceStatistics stats;
   stats.max_distance_mm = options.max_distance_mm;
-  CompensatedSum all_weight, excluded_weight;
-  for (Eigen::Index i = 0; i < n; ++i) {
+  // Sum 2 counts the excluded points: sums of ones are exact integers.
+  const auto [all_weight, excluded_weight, n_excluded] = block_sums<3>(n, [&](Eigen::Index i, const auto& add) {
     const double w = weights ? (*weights)[i] : 1.0;
-    all_weight.add(w);
+    add(0, w);
     if (options.max_distance_mm && distances_mm[i] > *options.max_distance_mm) {
-      ++stats.n_excluded;
-      excluded_weight.add(w);
+      add(1, w);
+      add(2, 1.0);
     }
-  }
+  });
+  stats.n_excluded = static_cast<std::int64_t>(n_excluded);
   Eigen::VectorXd included_storage;
   const Eigen::VectorXd* included = weights;
   if (weights || stats.n_excluded > 0) {
@@ -265,29 +309,28 @@ DistanceStatistics distance_statistics(const Eigen::Ref<const Eigen::VectorXd>& 
     included = &included_storage;
   }
   auto weight = [&](Eigen::Index i) { return included ? (*included)[i] : 1.0; };
-  stats.excluded_weight_fraction = all_weight.value() > 0 ? excluded_weight.value() / all_weight.value() : 0.0;
+  stats.excluded_weight_fraction = all_weight > 0 ? excluded_weight / all_weight : 0.0;
   const SortedSample sorted(distances_mm, included);
   stats.summary = summarize_sorted(distances_mm, included, sorted);
   const double W = stats.summary.total_weight;
 
   if (signed_mm) {
-    CompensatedSum signed_weight, signed_sum;
-    for (Eigen::Index i = 0; i < n; ++i) {
-      if (weight(i) <= 0 || std::isnan((*signed_mm)[i])) continue;
-      ++stats.n_signed;
-      signed_weight.add(weight(i));
-      signed_sum.add(weight(i) * (*signed_mm)[i]);
-    }
-    if (stats.n_signed > 0 && signed_weight.value() > 0) {
-      const double mean = signed_sum.value() / signed_weight.value();
-      CompensatedSum deviation_sq;
-      for (Eigen::Index i = 0; i < n; ++i) {
-        if (weight(i) <= 0 || std::isnan((*signed_mm)[i])) continue;
+    const auto [n_signed, signed_weight, signed_sum] = block_sums<3>(n, [&](Eigen::Index i, const auto& add) {
+      if (weight(i) <= 0 || std::isnan((*signed_mm)[i])) return;
+      add(0, 1.0);
+      add(1, weight(i));
+      add(2, weight(i) * (*signed_mm)[i]);
+    });
+    stats.n_signed = static_cast<std::int64_t>(n_signed);
+    if (stats.n_signed > 0 && signed_weight > 0) {
+      const double mean = signed_sum / signed_weight;
+      const double deviation_sq = block_sums<1>(n, [&](Eigen::Index i, const auto& add) {
+        if (weight(i) <= 0 || std::isnan((*signed_mm)[i])) return;
         const double d = (*signed_mm)[i] - mean;
-        deviation_sq.add(weight(i) * d * d);
-      }
+        add(0, weight(i) * d * d);
+      })[0];
       stats.mean_signed_mm = mean;
-      stats.sd_signed_mm = std::sqrt(deviation_sq.value() / signed_weight.value());
+      stats.sd_signed_mm = std::sqrt(deviation_sq / signed_weight);
     }
   }
 

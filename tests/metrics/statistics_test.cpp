@@ -4,6 +4,7 @@
 #include "osteon/core/rng.h"
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <cmath>
@@ -198,6 +199,60 @@ TEST(DistanceStatistics, UnitWeightFastPathEqualsWeightedPath) {
   const double h = 0.9 * static_cast<double>(n) - 0.5;  // position 0.9 = (k + 0.5)/n
   const auto k = static_cast<std::size_t>(std::floor(h));
   EXPECT_NEAR(summary.p90, sorted[k] + (h - static_cast<double>(k)) * (sorted[k + 1] - sorted[k]), 1e-15);
+}
+
+TEST(DistanceStatistics, ParallelSumsDoNotDependOnThreadCountAndStayExact) {
+  // Sums run over fixed blocks of 65536 values: 5 blocks plus a partial one here. The result
+  // must be the same bits on 1, 2 and 3 threads, and as accurate as one compensated sum.
+  const Eigen::Index n = 5 * 65536 + 123;
+  Eigen::VectorXd d(n), s(n), w(n);
+  long double sum = 0, sum_signed = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Rng rng = rng_for(23, static_cast<std::uint64_t>(i));
+    d[i] = 1000 + std::abs(rng.normal());  // a large offset: a plain sum would lose digits
+    s[i] = rng.uniform(0, 1) < 0.3 ? -d[i] : d[i];
+    w[i] = rng.uniform(0.5, 2);
+    sum += d[i];
+    sum_signed += s[i];
+  }
+  DistanceStatisticsOptions options;
+  options.max_distance_mm = 1002.5;
+  std::vector<DistanceStatistics> plain, weighted;
+  for (const int threads : {1, 2, 3}) {
+    tbb::global_control control(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
+    plain.push_back(distance_statistics(d, &s, nullptr, DistanceStatisticsOptions{}));
+    weighted.push_back(distance_statistics(d, &s, &w, options));
+  }
+  for (std::size_t k = 1; k < plain.size(); ++k) {
+    expect_same(plain[k], plain[0]);
+    expect_same(weighted[k], weighted[0]);
+  }
+  EXPECT_NEAR(plain[0].summary.mean, static_cast<double>(sum / n), 1e-12);
+  EXPECT_NEAR(*plain[0].mean_signed_mm, static_cast<double>(sum_signed / n), 1e-12);
+  EXPECT_EQ(plain[0].n_signed, n);
+  Eigen::Index beyond = 0;
+  for (Eigen::Index i = 0; i < n; ++i) beyond += d[i] > 1002.5;
+  EXPECT_GT(beyond, 0);
+  EXPECT_EQ(weighted[0].n_excluded, beyond);
+
+  // The first bad value is named, whichever block a thread reaches first.
+  d[250000] = std::numeric_limits<double>::quiet_NaN();
+  d[70000] = std::numeric_limits<double>::infinity();
+  try {
+    distance_statistics(d, &s, nullptr, DistanceStatisticsOptions{});
+    FAIL() << "no error";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("value 70000 "), std::string::npos) << e.what();
+  }
+  d[70000] = -1;
+  d[250000] = 0;
+  d[300000] = -2;
+  try {
+    distance_statistics(d, &s, nullptr, DistanceStatisticsOptions{});
+    FAIL() << "no error";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("distance 70000 "), std::string::npos) << e.what();
+  }
 }
 
 TEST(Summarize, NegativeZeroAndUnitWeights) {
