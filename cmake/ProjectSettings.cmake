@@ -44,3 +44,31 @@ function(osteon_add_library name)
     PUBLIC osteon_options ${ARG_PUBLIC_DEPS}
     PRIVATE osteon_warnings ${ARG_PRIVATE_DEPS})
 endfunction()
+
+# A part of library osteon_<owner> that is dlopen'ed on first use (osteon/core/lazy_module.h;
+# docs/core.md "Modules loaded on first use"): MODULE library osteon_<owner>_<name>, file
+# osteon_<owner>_<name>.so beside the osteon executable (build/app/). It exports only its
+# extern "C" entry point and links none of osteon's static libraries (it uses their headers
+# only), so that nothing of osteon exists twice in a process. The owner compiles the file's
+# build-tree path in as <DEFINE> (for test binaries elsewhere) and depends on the module, so
+# every target that links the owner gets the module built too.
+function(osteon_add_module owner name)
+  cmake_parse_arguments(ARG "" "DEFINE_IN;DEFINE" "SOURCES;DEPS" ${ARGN})
+  set(target osteon_${owner}_${name})
+  add_library(${target} MODULE ${ARG_SOURCES})
+  set_target_properties(${target} PROPERTIES
+    PREFIX ""
+    CXX_VISIBILITY_PRESET hidden
+    VISIBILITY_INLINES_HIDDEN ON
+    LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/app")
+  target_include_directories(${target} PRIVATE include src "${PROJECT_SOURCE_DIR}/core/include")
+  target_link_libraries(${target} PRIVATE osteon_options osteon_warnings Eigen3::Eigen ${ARG_DEPS})
+  # Unresolved symbols are link errors here, not dlopen errors at run time (not under
+  # sanitizers: clang's runtime lives in the executable and resolves them at load).
+  if(NOT OSTEON_SANITIZE AND NOT OSTEON_FUZZ)
+    target_link_options(${target} PRIVATE "LINKER:--no-undefined")
+  endif()
+  add_dependencies(osteon_${owner} ${target})
+  set_property(SOURCE ${ARG_DEFINE_IN} APPEND PROPERTY COMPILE_DEFINITIONS
+    "${ARG_DEFINE}=\"$<TARGET_FILE:${target}>\"")
+endfunction()

@@ -7,6 +7,7 @@ osteon_add_library(core
     src/hash.cpp
     src/io.cpp
     src/landmarks.cpp
+    src/lazy_module.cpp
     src/mesh.cpp
     src/obj_io.cpp
     src/off_io.cpp
@@ -21,6 +22,15 @@ osteon_add_library(core
     src/validate.cpp
     src/xyz_io.cpp
   PUBLIC_DEPS Eigen3::Eigen
-  # PCL only for PCD, and only inside src/pcd_bridge.cpp.
   # TBB: the PLY reader and writer fill fixed-size records in parallel (ply_reader.cpp).
-  PRIVATE_DEPS osteon_pcl OpenSSL::Crypto TBB::tbb)
+  # dlopen (lazy_module.cpp): in libc since glibc 2.34, CMAKE_DL_LIBS elsewhere.
+  PRIVATE_DEPS OpenSSL::Crypto TBB::tbb ${CMAKE_DL_LIBS})
+
+# PCL only for PCD, and only inside the module osteon_core_pcd (src/pcd_module.cpp), which
+# src/pcd_bridge.cpp loads on the first PCD read or write: PCL's 68 shared libraries cost every
+# other process 0.07 s at start-up.
+osteon_add_module(core pcd
+  SOURCES src/pcd_module.cpp
+  DEPS osteon_pcl
+  DEFINE_IN src/pcd_bridge.cpp
+  DEFINE OSTEON_CORE_PCD_MODULE)

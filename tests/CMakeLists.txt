@@ -25,6 +25,7 @@ osteon_add_test_executable(osteon_core_tests
     core/error_test.cpp
     core/hash_test.cpp
     core/io_test.cpp
+    core/lazy_module_test.cpp
     core/obj_test.cpp
     core/off_test.cpp
     core/pcd_test.cpp
@@ -58,6 +59,7 @@ osteon_add_test_executable(osteon_cli_tests
     app/cli_poisson_test.cpp
     app/cli_recon_test.cpp
     app/cli_remesh_test.cpp
+    app/cli_startup_test.cpp
   DEPS osteon::core osteon::sim nlohmann_json::nlohmann_json)
 add_dependencies(osteon_cli_tests osteon)
 

@@ -1,5 +1,6 @@
-// PCD (Point Cloud Library) files, read and written through PCL: the only place in core that
-// includes PCL headers.
+// PCD (Point Cloud Library) files, read and written through PCL. PCL itself is only in the
+// module osteon_core_pcd (pcd_module.cpp), loaded on first use (osteon/core/lazy_module.h):
+// this file checks, converts and calls it through the table of detail/pcd_module.h.
 //
 // PCL trusts the header: pcl::PCDReader allocates POINTS × record bytes before looking at the
 // data, memcpy's binary bodies without always checking their size, throws std::out_of_range on
@@ -8,12 +9,10 @@
 // PCL only when every count it declares is backed by bytes that are there.
 #include "detail/file_bytes.h"
 #include "detail/formats.h"
+#include "detail/pcd_module.h"
 #include "detail/text_cursor.h"
 #include "osteon/core/error.h"
-
-#include <pcl/PCLPointCloud2.h>
-#include <pcl/console/print.h>
-#include <pcl/io/pcd_io.h>
+#include "osteon/core/lazy_module.h"
 
 #include <algorithm>
 #include <array>
@@ -24,7 +23,6 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <mutex>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -37,11 +35,20 @@ constexpr std::uint64_t kMaxRecordBytes = 1 << 24;         // PCL keeps point_st
 constexpr std::uint64_t kMaxFieldCount = 1 << 20;          // e.g. FPFH is 33, SHOT 352
 constexpr std::uint64_t kLzfMaxExpansion = 100;            // LZF expands at most ~88x (264 bytes / 3)
 
-void silence_pcl() {
-  // PCL reports through its own console; libraries never print, and every failure is turned
-  // into a FileError here anyway.
-  static std::once_flag once;
-  std::call_once(once, [] { pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS); });
+#ifndef OSTEON_CORE_PCD_MODULE
+#define OSTEON_CORE_PCD_MODULE ""
+#endif
+
+// The PCL module, loaded on the first PCD read or write (DependencyError when it cannot be).
+const PcdModuleApi& pcd_module() {
+  static const LazyModule module("osteon_core_pcd.so", OSTEON_CORE_PCD_MODULE, "osteon_core_pcd_api",
+                                 "reading and writing PCD files");
+  const auto api = reinterpret_cast<const PcdModuleApi* (*)()>(module.entry())();
+  if (api->abi != kPcdModuleAbi || api->table_size != sizeof(PcdModuleApi)) {
+    throw DependencyError(module.mismatch_message("its PCD table is version " + std::to_string(api->abi) +
+                                                  ", expected " + std::to_string(kPcdModuleAbi)));
+  }
+  return *api;
 }
 
 struct Field {
@@ -451,38 +458,38 @@ double load_value(const std::uint8_t* p, std::uint8_t datatype) {
     return static_cast<double>(value);
   };
   switch (datatype) {
-    case pcl::PCLPointField::INT8: return get(std::int8_t{});
-    case pcl::PCLPointField::UINT8: return get(std::uint8_t{});
-    case pcl::PCLPointField::INT16: return get(std::int16_t{});
-    case pcl::PCLPointField::UINT16: return get(std::uint16_t{});
-    case pcl::PCLPointField::INT32: return get(std::int32_t{});
-    case pcl::PCLPointField::UINT32: return get(std::uint32_t{});
-    case pcl::PCLPointField::INT64: return get(std::int64_t{});
-    case pcl::PCLPointField::UINT64: return get(std::uint64_t{});
-    case pcl::PCLPointField::FLOAT32: return get(float{});
-    case pcl::PCLPointField::FLOAT64: return get(double{});
+    case kPcdInt8: return get(std::int8_t{});
+    case kPcdUint8: return get(std::uint8_t{});
+    case kPcdInt16: return get(std::int16_t{});
+    case kPcdUint16: return get(std::uint16_t{});
+    case kPcdInt32: return get(std::int32_t{});
+    case kPcdUint32: return get(std::uint32_t{});
+    case kPcdInt64: return get(std::int64_t{});
+    case kPcdUint64: return get(std::uint64_t{});
+    case kPcdFloat32: return get(float{});
+    case kPcdFloat64: return get(double{});
     default: return std::numeric_limits<double>::quiet_NaN();
   }
 }
 
-const pcl::PCLPointField* find_field(const pcl::PCLPointCloud2& cloud, std::string_view name) {
-  for (const pcl::PCLPointField& f : cloud.fields) {
+const PcdField* find_field(const PcdCloud& cloud, std::string_view name) {
+  for (const PcdField& f : cloud.fields) {
     if (f.name == name && f.count == 1) return &f;
   }
   return nullptr;
 }
 
-GeometryData convert(const pcl::PCLPointCloud2& cloud, const Header& header, const std::string& path) {
+GeometryData convert(const PcdCloud& cloud, const Header& header, const std::string& path) {
   const std::uint64_t n = std::uint64_t{cloud.width} * cloud.height;
   if (n != header.points || cloud.data.size() < n * cloud.point_step) {
     throw FileError(path, "", "PCL returned " + std::to_string(n) + " points in " + std::to_string(cloud.data.size()) +
                                   " bytes, but the header declares " + std::to_string(header.points));
   }
   GeometryData data;
-  const auto at = [&cloud](std::uint64_t i, const pcl::PCLPointField& f) {
+  const auto at = [&cloud](std::uint64_t i, const PcdField& f) {
     return load_value(cloud.data.data() + i * cloud.point_step + f.offset, f.datatype);
   };
-  const pcl::PCLPointField* xyz[3] = {find_field(cloud, "x"), find_field(cloud, "y"), find_field(cloud, "z")};
+  const PcdField* xyz[3] = {find_field(cloud, "x"), find_field(cloud, "y"), find_field(cloud, "z")};
   if (!xyz[0] || !xyz[1] || !xyz[2]) throw FileError(path, "", "PCL returned no x, y, z fields");
 
   // Organised clouds mark missing measurements with NaN points (is_dense false): drop them.
@@ -501,7 +508,7 @@ GeometryData convert(const pcl::PCLPointCloud2& cloud, const Header& header, con
   }
   std::vector<std::string> used = {"x", "y", "z"};
 
-  const pcl::PCLPointField* nrm[3] = {find_field(cloud, "normal_x"), find_field(cloud, "normal_y"),
+  const PcdField* nrm[3] = {find_field(cloud, "normal_x"), find_field(cloud, "normal_y"),
                                       find_field(cloud, "normal_z")};
   if (nrm[0] && nrm[1] && nrm[2]) {
     used.insert(used.end(), {"normal_x", "normal_y", "normal_z"});
@@ -519,9 +526,9 @@ GeometryData convert(const pcl::PCLPointCloud2& cloud, const Header& header, con
     }
   }
 
-  const pcl::PCLPointField* packed = find_field(cloud, "rgb");
+  const PcdField* packed = find_field(cloud, "rgb");
   if (!packed) packed = find_field(cloud, "rgba");
-  if (packed && (packed->datatype == pcl::PCLPointField::FLOAT32 || packed->datatype == pcl::PCLPointField::UINT32)) {
+  if (packed && (packed->datatype == kPcdFloat32 || packed->datatype == kPcdUint32)) {
     used.push_back(packed->name);
     mesh.C.resize(n_kept, 3);
     for (Eigen::Index r = 0; r < n_kept; ++r) {
@@ -535,7 +542,7 @@ GeometryData convert(const pcl::PCLPointCloud2& cloud, const Header& header, con
   }
 
   std::vector<std::string> skipped;
-  for (const pcl::PCLPointField& f : cloud.fields) {
+  for (const PcdField& f : cloud.fields) {
     if (f.name == "_" || std::find(used.begin(), used.end(), f.name) != used.end()) continue;
     if (f.count != 1) {
       skipped.push_back(f.name + "[" + std::to_string(f.count) + "]");
@@ -587,17 +594,10 @@ GeometryData read_pcd_file(const std::string& path) {
 
   GeometryData data;
   if (header.points > 0) {
-    silence_pcl();
-    pcl::PCLPointCloud2 cloud;
-    Eigen::Vector4f origin;
-    Eigen::Quaternionf orientation;
-    int version = 0;
-    int result = 0;
-    try {
-      result = pcl::PCDReader().read(path, cloud, origin, orientation, version);
-    } catch (const std::exception& e) {
-      throw FileError(path, "", std::string("PCL could not read the file: ") + e.what());
-    }
+    PcdCloud cloud;
+    std::string error;
+    const int result = pcd_module().read(path.c_str(), &cloud, &error);
+    if (result == kPcdThrew) throw FileError(path, "", "PCL could not read the file: " + error);
     if (result < 0) {
       throw FileError(path, "", "PCL could not read the file (pcl::PCDReader::read returned " +
                                     std::to_string(result) + ")");
@@ -631,34 +631,29 @@ void write_pcd_file(const std::string& path, const MeshView& points, Encoding en
   if (n > std::numeric_limits<std::uint32_t>::max()) {
     throw InvalidInput("write_pcd: " + std::to_string(n) + " points exceed PCD's 32-bit WIDTH");
   }
-  pcl::PCLPointCloud2 cloud;
+  PcdCloud cloud;
   std::uint32_t offset = 0;
   const auto add_field = [&cloud, &offset](const std::string& name, std::uint8_t datatype, std::uint32_t size) {
-    pcl::PCLPointField field;
-    field.name = name;
-    field.offset = offset;
-    field.datatype = datatype;
-    field.count = 1;
-    cloud.fields.push_back(field);
+    cloud.fields.push_back({name, offset, datatype, 1});
     offset += size;
   };
-  for (const char* name : {"x", "y", "z"}) add_field(name, pcl::PCLPointField::FLOAT32, 4);
+  for (const char* name : {"x", "y", "z"}) add_field(name, kPcdFloat32, 4);
   if (points.has_normals()) {
-    for (const char* name : {"normal_x", "normal_y", "normal_z"}) add_field(name, pcl::PCLPointField::FLOAT32, 4);
+    for (const char* name : {"normal_x", "normal_y", "normal_z"}) add_field(name, kPcdFloat32, 4);
   }
-  if (points.has_colors()) add_field("rgb", pcl::PCLPointField::UINT32, 4);
+  if (points.has_colors()) add_field("rgb", kPcdUint32, 4);
   for (const ScalarField& field : points.scalars) {
     std::string name = field.name;
     for (char& c : name) {
       if (c == ' ' || c == '\t' || c == '\n' || c == '\r') c = '_';  // a FIELDS name is one token
     }
-    for (const pcl::PCLPointField& existing : cloud.fields) {
+    for (const PcdField& existing : cloud.fields) {
       if (existing.name == name) {
         throw InvalidInput("write_pcd: scalar field '" + field.name + "' collides with the PCD field '" + name + "'");
       }
     }
     if (name.empty()) throw InvalidInput("write_pcd: a scalar field has an empty name");
-    add_field(name, pcl::PCLPointField::FLOAT64, 8);
+    add_field(name, kPcdFloat64, 8);
   }
   cloud.width = static_cast<std::uint32_t>(n);
   cloud.height = 1;
@@ -694,24 +689,14 @@ void write_pcd_file(const std::string& path, const MeshView& points, Encoding en
     }
   }
 
-  silence_pcl();
-  int result = 0;
-  try {
-    if (n == 0) {
-      // PCL refuses to write a cloud without data; an empty point set is still a valid file.
-      std::ofstream out(path, std::ios::binary | std::ios::trunc);
-      out << pcl::PCDWriter().generateHeaderASCII(cloud, Eigen::Vector4f::Zero(), Eigen::Quaternionf::Identity())
-          << "DATA ascii\n";
-      result = out.good() ? 0 : -1;
-    } else if (encoding == Encoding::Ascii) {
-      // 17 significant digits: scalars are float64, and a float32 printed that way reads back exactly.
-      result = pcl::PCDWriter().writeASCII(path, cloud, Eigen::Vector4f::Zero(), Eigen::Quaternionf::Identity(), 17);
-    } else {
-      result = pcl::io::savePCDFile(path, cloud, Eigen::Vector4f::Zero(), Eigen::Quaternionf::Identity(), true);
-    }
-  } catch (const std::exception& e) {
-    throw FileError(path, "", std::string("PCL could not write the file: ") + e.what());
-  }
+  // n == 0: PCL refuses to write a cloud without data; an empty point set is still a valid file
+  // (PCL's header and "DATA ascii"). Ascii: 17 significant digits, since scalars are float64 and
+  // a float32 printed that way reads back exactly.
+  const PcdWriteKind kind =
+      n == 0 ? PcdWriteKind::HeaderOnly : encoding == Encoding::Ascii ? PcdWriteKind::Ascii : PcdWriteKind::Binary;
+  std::string error;
+  const int result = pcd_module().write(path.c_str(), &cloud, kind, &error);
+  if (result == kPcdThrew) throw FileError(path, "", "PCL could not write the file: " + error);
   if (result < 0) {
     throw FileError(path, "", "PCL could not write the file (returned " + std::to_string(result) + ")");
   }

@@ -1,10 +1,9 @@
-// The only file of osteon_recon that includes Open3D (its screened Poisson, Kazhdan's code).
+// Screened Poisson (Kazhdan's code, shipped in Open3D). Open3D itself is only in the module
+// osteon_recon_open3d (detail/open3d_poisson.cpp), loaded on the first call through
+// osteon/core/lazy_module.h: its 105 shared libraries cost every other process 0.1 s at start-up.
 #include "osteon/recon/poisson.h"
 
 #include <Eigen/Geometry>
-#include <open3d/geometry/PointCloud.h>
-#include <open3d/geometry/TriangleMesh.h>
-#include <open3d/utility/Logging.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -21,7 +20,6 @@
 #include <numeric>
 #include <string>
 #include <thread>
-#include <tuple>
 #include <vector>
 
 #include <malloc.h>
@@ -30,7 +28,9 @@
 #include <unistd.h>
 
 #include "detail/kd_tree.h"
+#include "detail/open3d_module.h"
 #include "osteon/core/error.h"
+#include "osteon/core/lazy_module.h"
 #include "osteon/core/memory.h"
 #include "osteon/core/topology.h"
 #include "osteon/core/validate.h"
@@ -56,24 +56,28 @@ std::string number(double value) {
 }
 
 // Kazhdan's code keeps its thread pool and Open3D its log level in globals: one engine call at
-// a time, with the log level restored (libraries never print; Open3D warns on stdout).
+// a time, with the log level restored (libraries never print; Open3D warns on stdout: the
+// module sets and restores the level).
 std::mutex& engine_mutex() {
   static std::mutex m;
   return m;
 }
 
-class QuietOpen3D {
- public:
-  QuietOpen3D() : saved_(open3d::utility::GetVerbosityLevel()) {
-    open3d::utility::SetVerbosityLevel(open3d::utility::VerbosityLevel::Error);
-  }
-  ~QuietOpen3D() { open3d::utility::SetVerbosityLevel(saved_); }
-  QuietOpen3D(const QuietOpen3D&) = delete;
-  QuietOpen3D& operator=(const QuietOpen3D&) = delete;
+#ifndef OSTEON_RECON_OPEN3D_MODULE
+#define OSTEON_RECON_OPEN3D_MODULE ""
+#endif
 
- private:
-  open3d::utility::VerbosityLevel saved_;
-};
+// The Open3D module, loaded on the first reconstruction (DependencyError when it cannot be).
+const detail::Open3dModuleApi& open3d_module() {
+  static const LazyModule module("osteon_recon_open3d.so", OSTEON_RECON_OPEN3D_MODULE, "osteon_recon_open3d_api",
+                                 "Poisson reconstruction (Open3D)");
+  const auto api = reinterpret_cast<const detail::Open3dModuleApi* (*)()>(module.entry())();
+  if (api->abi != detail::kOpen3dModuleAbi || api->table_size != sizeof(detail::Open3dModuleApi)) {
+    throw DependencyError(module.mismatch_message("its table is version " + std::to_string(api->abi) +
+                                                  ", expected " + std::to_string(detail::kOpen3dModuleAbi)));
+  }
+  return *api;
+}
 
 // glibc's malloc maps every block above its mmap threshold (128 KiB at first) afresh, unmaps it
 // when freed and trims the heap top, and Kazhdan's code allocates and frees hundreds of MB of
@@ -322,12 +326,14 @@ PoissonResult reconstruct_poisson(const PointCloud& cloud, const PoissonOptions&
   // Kazhdan's code reads the points in float before mapping them to the unit cube: recentring on
   // the box centre first keeps float's 24 bits for the shape, not for the offset from the origin.
   const Eigen::Vector3d centre = 0.5 * (box.min_mm + box.max_mm);
-  open3d::geometry::PointCloud engine_cloud;
-  reserve_prepared(engine_cloud.points_, static_cast<std::size_t>(n));
-  reserve_prepared(engine_cloud.normals_, static_cast<std::size_t>(n));
+  // Loaded before the cloud is copied: a missing module fails at once.
+  const detail::Open3dModuleApi& engine = open3d_module();
+  std::vector<Eigen::Vector3d> engine_points, engine_normals;  // Open3D's PointCloud members
+  reserve_prepared(engine_points, static_cast<std::size_t>(n));
+  reserve_prepared(engine_normals, static_cast<std::size_t>(n));
   for (std::int64_t i = 0; i < n; ++i) {
-    engine_cloud.points_.emplace_back(cloud.P.row(i).transpose() - centre);
-    engine_cloud.normals_.emplace_back(cloud.N.row(i).transpose());
+    engine_points.emplace_back(cloud.P.row(i).transpose() - centre);
+    engine_normals.emplace_back(cloud.N.row(i).transpose());
   }
 
   // In the deterministic mode the engine runs on one thread, so the cloud's half of the support
@@ -347,33 +353,38 @@ PoissonResult reconstruct_poisson(const PointCloud& cloud, const PoissonOptions&
   for (int attempt = 0;; ++attempt) {
     mesh = TriMesh();
     const Clock::time_point solve_start = Clock::now();
-    std::shared_ptr<open3d::geometry::TriangleMesh> out;
-    try {
+    detail::PoissonEngineCall call;
+    call.points = &engine_points;
+    call.normals = &engine_normals;
+    call.depth = static_cast<std::size_t>(depth);
+    call.scale = static_cast<float>(scale);
+    call.linear_fit = o.linear_fit;
+    call.threads = r.engine_threads;
+    std::string engine_error;
+    detail::PoissonEngineStatus status = detail::PoissonEngineStatus::Ok;
+    {
       const std::lock_guard<std::mutex> lock(engine_mutex());
-      const QuietOpen3D quiet;
       const EngineThreadStacks stacks;
       const EngineHeap heap(kEngineBytesPerPoint * static_cast<std::size_t>(n));
-      std::vector<double> densities;
-      std::tie(out, densities) = open3d::geometry::TriangleMesh::CreateFromPointCloudPoisson(
-          engine_cloud, static_cast<std::size_t>(depth), 0.0f, static_cast<float>(scale), o.linear_fit,
-          r.engine_threads);
-    } catch (const std::bad_alloc&) {
-      throw;
-    } catch (const std::exception& e) {
-      throw DependencyError(std::string(kWhere) + "Open3D's Poisson reconstruction failed: " + e.what());
+      status = engine.poisson(&call, &engine_error);
+    }
+    if (status == detail::PoissonEngineStatus::OutOfMemory) throw std::bad_alloc();
+    if (status != detail::PoissonEngineStatus::Ok) {
+      throw DependencyError(std::string(kWhere) + "Open3D's Poisson reconstruction failed: " + engine_error);
     }
     r.solve_seconds += std::chrono::duration<double>(Clock::now() - solve_start).count();
-    if (!out || out->triangles_.empty()) {
+    if (call.triangles.empty()) {
       throw DependencyError(std::string(kWhere) + "Open3D's Poisson reconstruction returned no surface (" +
                             std::to_string(n) + " points, depth " + std::to_string(depth) + ")");
     }
-    mesh.V.resize(static_cast<Eigen::Index>(out->vertices_.size()), 3);
-    for (std::size_t v = 0; v < out->vertices_.size(); ++v)
-      mesh.V.row(static_cast<Eigen::Index>(v)) = (out->vertices_[v] + centre).transpose();
-    mesh.F.resize(static_cast<Eigen::Index>(out->triangles_.size()), 3);
-    for (std::size_t f = 0; f < out->triangles_.size(); ++f)
-      mesh.F.row(static_cast<Eigen::Index>(f)) = out->triangles_[f].cast<std::int32_t>().transpose();
-    out.reset();
+    mesh.V.resize(static_cast<Eigen::Index>(call.vertices.size()), 3);
+    for (std::size_t v = 0; v < call.vertices.size(); ++v)
+      mesh.V.row(static_cast<Eigen::Index>(v)) = (call.vertices[v] + centre).transpose();
+    mesh.F.resize(static_cast<Eigen::Index>(call.triangles.size()), 3);
+    for (std::size_t f = 0; f < call.triangles.size(); ++f)
+      mesh.F.row(static_cast<Eigen::Index>(f)) = call.triangles[f].cast<std::int32_t>().transpose();
+    std::vector<Eigen::Vector3d>().swap(call.vertices);
+    std::vector<Eigen::Vector3i>().swap(call.triangles);
     r.n_removed_faces = drop_degenerate(mesh);
     if (mesh.F.rows() == 0) {
       throw DependencyError(std::string(kWhere) + "Open3D's Poisson reconstruction returned only degenerate faces");
@@ -389,7 +400,8 @@ PoissonResult reconstruct_poisson(const PointCloud& cloud, const PoissonOptions&
     scale *= 2;
     depth += 1;
   }
-  engine_cloud = open3d::geometry::PointCloud();
+  std::vector<Eigen::Vector3d>().swap(engine_points);
+  std::vector<Eigen::Vector3d>().swap(engine_normals);
   r.depth_used = depth;
   r.scale_used = scale;
 

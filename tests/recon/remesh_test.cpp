@@ -1,5 +1,6 @@
 #include "osteon/recon/remesh.h"
 
+#include <Eigen/Geometry>  // Vector3d::cross (declared by Eigen/Core, defined here)
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -1,5 +1,6 @@
-// The only file of osteon_recon that includes PCL's features headers.
-#include "detail/pcl_fpfh.h"
+// FPFH by PCL, in the module osteon_recon_pcl (detail/pcl_module.h): with pcl_plane.cpp the only
+// files of recon that include PCL headers.
+#include "detail/pcl_module.h"
 
 #include <pcl/features/fpfh.h>
 #include <pcl/point_cloud.h>
@@ -8,7 +9,9 @@
 
 #include <cmath>
 
-namespace osteon::recon::detail {
+namespace osteon::recon::pcl_module {
+
+using detail::FpfhFeatures;
 
 FpfhFeatures fpfh_features(const Points3& P, const Points3& N, double radius_mm, int min_neighbours) {
   FpfhFeatures out;
@@ -61,4 +64,4 @@ FpfhFeatures fpfh_features(const Points3& P, const Points3& N, double radius_mm,
   return out;
 }
 
-}  // namespace osteon::recon::detail
+}  // namespace osteon::recon::pcl_module

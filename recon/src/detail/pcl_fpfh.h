@@ -1,4 +1,5 @@
-// The PCL features bridge of osteon_recon: FPFH descriptors on osteon types (no PCL include here).
+// The PCL features bridge of osteon_recon: FPFH descriptors on osteon types (no PCL include here;
+// PCL runs in the module osteon_recon_pcl, detail/pcl_module.h).
 #pragma once
 
 #include <Eigen/Core>

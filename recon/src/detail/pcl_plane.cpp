@@ -1,5 +1,5 @@
-// The only file of osteon_recon that includes PCL's sample consensus headers.
-#include "detail/pcl_plane.h"
+// RANSAC planes by PCL's sample consensus, in the module osteon_recon_pcl (detail/pcl_module.h).
+#include "detail/pcl_module.h"
 
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
@@ -10,7 +10,10 @@
 
 #include "osteon/core/rng.h"
 
-namespace osteon::recon::detail {
+namespace osteon::recon::pcl_module {
+
+using detail::RansacPlane;
+
 namespace {
 
 // PCL's models draw their samples from a protected boost::mt19937 that the constructor seeds
@@ -65,4 +68,4 @@ RansacPlane ransac_plane(const Points3& P, double threshold_mm, int max_iteratio
   return out;
 }
 
-}  // namespace osteon::recon::detail
+}  // namespace osteon::recon::pcl_module

@@ -1,4 +1,5 @@
-// The PCL bridge of osteon_recon: declarations on osteon types only (no PCL include here).
+// The PCL bridge of osteon_recon: declarations on osteon types only (no PCL include here; PCL
+// runs in the module osteon_recon_pcl, detail/pcl_module.h).
 #pragma once
 
 #include <Eigen/Core>
