@@ -37,9 +37,11 @@ std::array<double, count> block_sums(Eigen::Index n, const Term& term) {
   const Eigen::Index n_blocks = (n + kSumBlock - 1) / kSumBlock;
   std::vector<std::array<CompensatedSum, count>> partial(static_cast<std::size_t>(n_blocks));
   tbb::parallel_for(Eigen::Index{0}, n_blocks, [&](Eigen::Index b) {
-    std::array<CompensatedSum, count>& sums = partial[static_cast<std::size_t>(b)];
+    // A local accumulator, stored once: the compiler keeps it in registers.
+    std::array<CompensatedSum, count> sums{};
     const auto add = [&sums](int k, double x) { sums[static_cast<std::size_t>(k)].add(x); };
     for (Eigen::Index i = b * kSumBlock; i < std::min(n, (b + 1) * kSumBlock); ++i) term(i, add);
+    partial[static_cast<std::size_t>(b)] = sums;
   });
   std::array<CompensatedSum, count> total{};
   for (const auto& sums : partial) {

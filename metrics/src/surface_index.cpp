@@ -1,11 +1,12 @@
 // The only file of osteon_metrics that includes Embree.
 //
-// Division of labour: Embree's float BVH over a recentred copy of the mesh decides which
-// triangles a query can possibly be closest to; for those, the callback computes the exact
-// closest point in double from our own recentred double vertices. The answer for a query is
-// the lexicographic minimum of (squared distance, face index) over all triangles, which makes
-// it independent of traversal order, thread count and of the initial search radius, as long
-// as culling is conservative (see query_radius below).
+// Division of labour: a sparse grid of cubes with per-cube triangle lists (Grid), and Embree's
+// float BVH over the occupied cubes for far queries, decide which triangles a query can
+// possibly be closest to; for those, the exact closest point is computed in double from our
+// own recentred double vertices. The answer for a query is the lexicographic minimum of
+// (squared distance, face index) over all triangles, which makes it independent of traversal
+// order, thread count and of the initial search radius, as long as culling is conservative
+// (see culling_radius, Grid and far_callback below).
 #include "osteon/metrics/surface_index.h"
 
 #include "osteon/core/error.h"
@@ -19,6 +20,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
+#include <tbb/task_arena.h>
 
 #include <Eigen/Geometry>
 
@@ -27,6 +29,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <mutex>
 #include <optional>
@@ -57,8 +60,9 @@ constexpr double kFlatSq = 1e-15;
 constexpr double kMarginRel = 4e-6;
 // Relative slack on the distance itself, for the float radius conversion and squaring.
 constexpr double kRadiusRel = 1e-6;
-// Most queries answered together by one BVH traversal (see Patch).
-constexpr std::size_t kMaxBlock = 64;
+// A query the certificate leaves open whose candidate ball overlaps at most this many cubes is
+// answered from their lists; one overlapping more searches Embree's BVH over the cubes.
+constexpr std::int64_t kNearCubes = 64;
 
 enum FaceKind : std::uint8_t { kRegular = 0, kFlat = 1, kRepeated = 2 };
 
@@ -285,12 +289,112 @@ struct SignData {
   double signed_volume_mm3 = 0;             // Σ a·(b×c)/6 over the faces, recentred
 };
 
-// What the query callback reads: the exact geometry.
+// Float rounding toward -inf / +inf: Embree's boxes must contain the double ones.
+inline float float_down(double x) {
+  const auto f = static_cast<float>(x);
+  return static_cast<double>(f) > x ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;
+}
+inline float float_up(double x) {
+  const auto f = static_cast<float>(x);
+  return static_cast<double>(f) < x ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
+}
+
+// Bits set in x (SWAR: the x86-64 baseline has no popcnt instruction, and the library call is slow).
+inline std::int64_t popcount(std::uint64_t x) {
+  x -= (x >> 1) & 0x5555555555555555ull;
+  x = (x & 0x3333333333333333ull) + ((x >> 2) & 0x3333333333333333ull);
+  x = (x + (x >> 4)) & 0x0F0F0F0F0F0F0F0Full;
+  return static_cast<std::int64_t>((x * 0x0101010101010101ull) >> 56);
+}
+
+// The sparse grid of cubes (docs/metrics.md, "Certified cells"): cubes of side cell_mm from
+// `origin`, and for each cube that any triangle comes near, the list of every triangle whose
+// bounding box meets the cube grown by delta_mm on every side (in double, with a slack that
+// only lengthens the lists, see bin_slack_mm). Three uses:
+// - a query q in cube C whose best listed triangle lies at d <= delta + (distance from q to C's
+//   boundary) is answered: B(q, d) lies inside C grown by delta, so every triangle at most d
+//   from q meets that box and is listed (ties included);
+// - any ball B(q, r) is covered by the lists of the cubes it overlaps: a point x of a triangle
+//   lies in some cube, whose list holds that triangle (its box contains x);
+// - Embree's BVH over the occupied cubes (user primitives) finds the cubes a far query's
+//   shrinking ball overlaps.
+// Storage: one occupancy bit per cube of the dense box of cubes (linear index x + nx (y + ny z))
+// with a rank per 64-bit word, so a cube's slot is found in O(1); per slot the cube's linear
+// index and its list, CSR, internal face ids ascending. Built in parallel, identical for any
+// thread count.
+// Cubes without core faces get an inverted (non-finite) box, which Embree's builder drops.
+struct Grid {
+  Vec3 origin = Vec3::Zero();  // corner of cube (0, 0, 0), recentred [mm]
+  double cell_mm = 0, inv_cell = 0;
+  double delta_mm = 0;     // the certificate's margin
+  double bin_slack_mm = 0;  // added to delta when binning: covers the rounding of the cube bounds
+  std::array<std::int64_t, 3> dims{0, 0, 0};
+  std::vector<std::uint64_t> occupied;  // one bit per cube
+  std::vector<std::uint32_t> rank;      // occupied cubes before word w
+  // Slots follow the Morton order of the cubes (the order in which the Morton-ordered faces
+  // fill them and the Morton-ordered queries read them), when the codes fit 64 bits with the
+  // rank, else the linear order. The k-th occupied cube in linear order has slot slot_of_rank[k].
+  std::vector<std::int32_t> slot_of_rank;
+  std::vector<std::int64_t> cube;       // slot -> linear cube index
+  // Slot s lists ref[offset[s] .. offset[s + 1]): first its core, ref[offset[s] .. core_end[s]),
+  // the faces whose own box meets the cube, then those that only meet it grown by delta.
+  std::vector<std::int64_t> offset, core_end;
+  std::vector<std::int32_t> ref;        // internal face ids, ascending within each part
+  std::vector<std::array<float, 6>> box;  // per slot: lower x, y, z, upper x, y, z (see build_grid)
+  // Per slot: a point of the mesh near the cube (the nearer to its centre of the closest point
+  // of its first core face and the core faces' vertices).
+  std::vector<Vec3> near_vertex;
+  // Per slot: a unit direction n and the range [lo, hi] of n·v over the core faces' vertices v:
+  // a slab that holds the core faces (see far_callback).
+  struct Slab {
+    Vec3 n = Vec3::Zero();
+    double lo = 0, hi = 0;
+  };
+  std::vector<Slab> slab;
+
+  std::int64_t n_cubes() const { return static_cast<std::int64_t>(cube.size()); }
+  std::int64_t linear(const std::array<std::int64_t, 3>& c) const { return c[0] + dims[0] * (c[1] + dims[1] * c[2]); }
+  std::array<std::int64_t, 3> coords(std::int64_t i) const {
+    return {i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])};
+  }
+  // The slot of an occupied cube, -1 for an empty one or one outside the grid.
+  std::int64_t slot(const std::array<std::int64_t, 3>& c) const {
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (c[k] < 0 || c[k] >= dims[k]) return -1;
+    }
+    return slot_of_linear(linear(c));
+  }
+  std::int64_t slot_of_linear(std::int64_t i) const {
+    const std::uint64_t word = occupied[static_cast<std::size_t>(i >> 6)];
+    const std::uint64_t bit = std::uint64_t{1} << (i & 63);
+    if (!(word & bit)) return -1;
+    return slot_of_rank[static_cast<std::size_t>(rank[static_cast<std::size_t>(i >> 6)] + popcount(word & (bit - 1)))];
+  }
+  // Cube coordinates of x, clamped to [-1, dims] (so that huge or far coordinates stay integers).
+  std::int64_t axis_cell(double x, std::size_t k) const {
+    const double c = std::floor((x - origin[static_cast<Eigen::Index>(k)]) * inv_cell);
+    return static_cast<std::int64_t>(std::clamp(c, -1.0, static_cast<double>(dims[k])));
+  }
+  // The cubes [a, b] (inclusive, clamped to the grid) that the box [lo - grow, hi + grow] can
+  // overlap; false if none.
+  bool range(const Vec3& lo, const Vec3& hi, double grow, std::array<std::int64_t, 3>& a,
+             std::array<std::int64_t, 3>& b) const {
+    for (std::size_t k = 0; k < 3; ++k) {
+      a[k] = std::max<std::int64_t>(0, axis_cell(lo[static_cast<Eigen::Index>(k)] - grow, k));
+      b[k] = std::min<std::int64_t>(dims[k] - 1, axis_cell(hi[static_cast<Eigen::Index>(k)] + grow, k));
+      if (a[k] > b[k]) return false;
+    }
+    return true;
+  }
+};
+
+// What the query callbacks read: the exact geometry and the grid.
 struct Geometry {
   Points3 V;                       // recentred double vertices [mm]
-  Triangles F;                     // shared with Embree as its index buffer
+  Triangles F;
   std::vector<std::uint8_t> kind;  // FaceKind per face
   std::vector<std::int32_t> original_face;  // internal face -> the input's face index
+  Grid grid;
 };
 
 // Lower bounds on the distance from a query to the triangles of a certificate cube: a triangle
@@ -364,23 +468,315 @@ std::size_t plane_bounds_baseline(const double* plane, std::size_t stride, std::
 using PlaneBounds = std::size_t (*)(const double*, std::size_t, std::size_t, const Vec3&, double*);
 const PlaneBounds plane_bounds = __builtin_cpu_supports("avx512f") ? plane_bounds_avx512 : plane_bounds_baseline;
 
-// The certificate cells (docs/metrics.md, "Certified cells"): queries are grouped by the cube
-// of side cell_mm (a lattice from `origin`) that holds them; one Embree query collects every
-// triangle whose box meets the ball B(c, ball_mm) around the cube's centre c, ball_mm = half
-// the cube's diagonal plus delta. For a member q whose best collected triangle lies at d with
-// d + |q - c| <= ball_mm, every triangle at most d from q meets B(q, d) ⊂ B(c, ball_mm), so it
-// was collected: d is the global minimum, ties included. Others take the path below.
-struct Lattice {
-  bool usable = false;
-  Vec3 origin = Vec3::Zero();  // a lattice corner, recentred [mm]
-  double cell_mm = 0, inv_cell = 0;
-  double ball_mm = 0;
-};
+// The grid's shape (docs/metrics.md, "Certified cells"): cubes kCellRel mean edges wide and the
+// certificate margin delta a fraction kDeltaFrac of the cube (measured on the paper-scale case).
+constexpr double kCellRel = 3.0;
+constexpr double kDeltaFrac = 0.25;
+// Budgets against degenerate lattices (a few huge triangles among many tiny ones, a long thin
+// mesh): at most this many cubes in the dense box (one bit each) and references in the lists;
+// the cube grows until both hold (with cubes as wide as the mesh both always hold).
+constexpr double kMaxCubesPerFace = 64, kMaxRefsPerFace = 32;
+
+// Builds g.grid over the recentred mesh box [lo, hi] (see Grid). Lists depend only on the
+// geometry: every pass is a per-face loop whose result (bits, counts, sorted lists) does not
+// depend on the order the faces are visited in.
+void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm, double radius_mm) {
+  Grid& grid = g.grid;
+  const Eigen::Index n_f = g.F.rows();
+  const double extent_mm = (hi - lo).maxCoeff();
+  double cell = kCellRel * mean_edge_mm;
+  if (!(cell > 0)) cell = extent_mm > 0 ? extent_mm / 16 : 1.0;  // every face is a point
+  const double max_cubes = std::max(kMaxCubesPerFace * static_cast<double>(n_f), 16777216.0);
+  const double max_refs = kMaxRefsPerFace * static_cast<double>(n_f) + 1048576.0;
+  auto face_box = [&](Eigen::Index f, Vec3& a, Vec3& b) {
+    a = b = g.V.row(g.F(f, 0));
+    for (int k = 1; k < 3; ++k) {
+      a = a.cwiseMin(Vec3(g.V.row(g.F(f, k))));
+      b = b.cwiseMax(Vec3(g.V.row(g.F(f, k))));
+    }
+  };
+  double grow = 0;  // what each face box is grown by when binned: delta plus the slack
+  for (int attempt = 0;; ++attempt) {
+    grid.cell_mm = cell;
+    grid.inv_cell = 1 / cell;
+    grid.delta_mm = kDeltaFrac * cell;
+    // The binning compares a face's box, grown by delta + slack, with cube bounds origin + c s;
+    // the rounding of those few operations on numbers of magnitude <= R + 2 s is below 1e-15 of
+    // that, far inside this slack. The certificate (closest()) uses delta alone.
+    grid.bin_slack_mm = 1e-9 * (radius_mm + 2 * cell);
+    grow = grid.delta_mm + grid.bin_slack_mm;
+    grid.origin = lo.array() - 0.5 * cell;  // every grown face box starts in cube 0 or later
+    double n_cubes = 1;
+    for (std::size_t k = 0; k < 3; ++k) {
+      const auto i = static_cast<Eigen::Index>(k);
+      grid.dims[k] = static_cast<std::int64_t>(std::floor((hi[i] + grow - grid.origin[i]) * grid.inv_cell)) + 1;
+      n_cubes *= static_cast<double>(grid.dims[k]);
+    }
+    if (n_cubes > max_cubes && attempt < 64) {
+      cell *= 1.01 * std::cbrt(n_cubes / max_cubes);
+      continue;
+    }
+    const std::int64_t n_refs = tbb::parallel_reduce(
+        tbb::blocked_range<Eigen::Index>(0, n_f, 8192), std::int64_t{0},
+        [&](const tbb::blocked_range<Eigen::Index>& r, std::int64_t sum) {
+          std::array<std::int64_t, 3> a{}, b{};
+          Vec3 flo, fhi;
+          for (Eigen::Index f = r.begin(); f < r.end(); ++f) {
+            face_box(f, flo, fhi);
+            if (grid.range(flo, fhi, grow, a, b)) sum += (b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1);
+          }
+          return sum;
+        },
+        std::plus<>());
+    if (static_cast<double>(n_refs) > max_refs && attempt < 64) {
+      cell *= 1.5;
+      continue;
+    }
+    break;
+  }
+  const std::int64_t n_linear = grid.dims[0] * grid.dims[1] * grid.dims[2];
+  const auto n_words = static_cast<std::size_t>((n_linear + 63) / 64);
+  grid.occupied.assign(n_words, 0);
+  // Calls visit(f, linear cube index, core) for every cube face f is binned in; core: the
+  // face's own box (grown by the slack only) meets the cube. Faces in parallel, or in ascending
+  // order on this thread.
+  auto for_each_ref = [&](auto&& visit, Eigen::Index first = -1, Eigen::Index last = -1) {
+    auto body = [&](const tbb::blocked_range<Eigen::Index>& r) {
+      std::array<std::int64_t, 3> a{}, b{}, ca{}, cb{};
+      Vec3 flo, fhi;
+      for (Eigen::Index f = r.begin(); f < r.end(); ++f) {
+        face_box(f, flo, fhi);
+        if (!grid.range(flo, fhi, grow, a, b)) continue;
+        const bool any_core = grid.range(flo, fhi, grid.bin_slack_mm, ca, cb);
+        // A large, well-shaped face (its box spans more than 8 cubes) is also tested against
+        // each cube's plane distance: it can meet a box only if its plane does, i.e. if
+        // |n·(c - p0)| <= Σ|n_k| (s/2 + grow) for the cube's centre c. Shape as for the lower
+        // bounds (kShapedSq): the normal's direction is then good to ~1e-12 rad, so the
+        // offsets of the face's own points are within ~1e-12 R |n| of zero, inside the slack.
+        Vec3 n = Vec3::Zero(), p0 = g.V.row(g.F(f, 0));
+        double reach_grow = 0, reach_core = 0, tol = 0;
+        const bool large = (b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1) > 8;
+        if (large && g.kind[static_cast<std::size_t>(f)] == kRegular) {
+          const Vec3 p1 = g.V.row(g.F(f, 1)), p2 = g.V.row(g.F(f, 2));
+          const double l_sq = std::max({(p1 - p0).squaredNorm(), (p2 - p1).squaredNorm(), (p2 - p0).squaredNorm()});
+          const Vec3 cross = (p1 - p0).cross(p2 - p0);
+          if (cross.squaredNorm() >= kShapedSq * l_sq * l_sq) {
+            n = cross;
+            const double n1 = n.cwiseAbs().sum();
+            reach_grow = n1 * (0.5 * cell + grow);
+            reach_core = n1 * (0.5 * cell + grid.bin_slack_mm);
+            tol = n1 * grid.bin_slack_mm;
+          }
+        }
+        const bool planar = tol > 0;
+        for (std::int64_t z = a[2]; z <= b[2]; ++z) {
+          const bool core_z = any_core && z >= ca[2] && z <= cb[2];
+          for (std::int64_t y = a[1]; y <= b[1]; ++y) {
+            const bool core_y = core_z && y >= ca[1] && y <= cb[1];
+            const std::int64_t row = grid.dims[0] * (y + grid.dims[1] * z);
+            for (std::int64_t x = a[0]; x <= b[0]; ++x) {
+              bool core = core_y && x >= ca[0] && x <= cb[0];
+              if (planar) {
+                const Vec3 centre = grid.origin + cell * Vec3(static_cast<double>(x) + 0.5, static_cast<double>(y) + 0.5,
+                                                              static_cast<double>(z) + 0.5);
+                const double offset = std::abs(n.dot(centre - p0));
+                if (offset > reach_grow + tol) continue;
+                core = core && offset <= reach_core + tol;
+              }
+              visit(static_cast<std::int32_t>(f), row + x, core);
+            }
+          }
+        }
+      }
+    };
+    if (first >= 0) {  // faces [first, last) in ascending order, on this thread
+      if (first < last) body(tbb::blocked_range<Eigen::Index>(first, last));
+    } else {
+      tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_f, 4096), body);
+    }
+  };
+  for_each_ref([&](std::int32_t, std::int64_t i, bool) {
+    std::uint64_t* word = &grid.occupied[static_cast<std::size_t>(i >> 6)];
+    const std::uint64_t bit = std::uint64_t{1} << (i & 63);
+    if (!(__atomic_load_n(word, __ATOMIC_RELAXED) & bit)) __atomic_fetch_or(word, bit, __ATOMIC_RELAXED);
+  });
+  grid.rank.resize(n_words + 1);
+  std::uint32_t n_occupied = 0;
+  for (std::size_t w = 0; w < n_words; ++w) {
+    grid.rank[w] = n_occupied;
+    n_occupied += static_cast<std::uint32_t>(popcount(grid.occupied[w]));
+  }
+  grid.rank[n_words] = n_occupied;
+  grid.cube.resize(n_occupied);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_words, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t w = r.begin(); w < r.end(); ++w) {
+      std::uint32_t s = grid.rank[w];
+      for (std::uint64_t bits = grid.occupied[w]; bits != 0; bits &= bits - 1) {
+        grid.cube[s++] = static_cast<std::int64_t>(64 * w) + __builtin_ctzll(bits);
+      }
+    }
+  });
+  {
+    int rank_bits = 1, axis_bits = 1;
+    while ((std::int64_t{1} << rank_bits) < static_cast<std::int64_t>(n_occupied)) ++rank_bits;
+    while ((std::int64_t{1} << axis_bits) < std::max({grid.dims[0], grid.dims[1], grid.dims[2]})) ++axis_bits;
+    resize_prepared(grid.slot_of_rank, n_occupied);
+    if (3 * axis_bits + rank_bits <= 64 && axis_bits <= 21) {
+      std::vector<std::uint64_t> keys(n_occupied);
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_occupied, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t k = r.begin(); k < r.end(); ++k) {
+          const std::array<std::int64_t, 3> c = grid.coords(grid.cube[k]);
+          std::uint64_t code = 0;
+          for (std::size_t a = 0; a < 3; ++a) code |= spread_bits(static_cast<std::uint64_t>(c[a])) << a;
+          keys[k] = (code << rank_bits) | k;
+        }
+      });
+      detail::radix_sort(keys, rank_bits);  // made in rank order
+      const std::vector<std::int64_t> linear = grid.cube;
+      const std::uint64_t mask = (std::uint64_t{1} << rank_bits) - 1;
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_occupied, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t slot = r.begin(); slot < r.end(); ++slot) {
+          const auto k = static_cast<std::size_t>(keys[slot] & mask);
+          grid.slot_of_rank[k] = static_cast<std::int32_t>(slot);
+          grid.cube[slot] = linear[k];
+        }
+      });
+    } else {
+      for (std::size_t k = 0; k < n_occupied; ++k) grid.slot_of_rank[k] = static_cast<std::int32_t>(k);
+    }
+  }
+  // Counting sort of the references by cube, core ones first, in parallel over contiguous
+  // ranges of faces (one per worker), each with its own counts: a cube's list is then range 0's
+  // references, then range 1's, ..., each in ascending face order, so every part of every list
+  // is sorted and the same for any number of ranges (no atomics, no order left to chance).
+  const auto n_slots = static_cast<std::size_t>(n_occupied);
+  const auto n_parts = static_cast<std::size_t>(
+      std::clamp<Eigen::Index>(std::min<Eigen::Index>(tbb::this_task_arena::max_concurrency(), n_f / 4096), 1, 16));
+  auto part_begin = [&](std::size_t k) { return static_cast<Eigen::Index>(static_cast<std::size_t>(n_f) * k / n_parts); };
+  // Per range: its core count and its margin count per cube; then, in place, its cursors.
+  std::vector<std::vector<std::int64_t>> core_at(n_parts), margin_at(n_parts);
+  tbb::parallel_for(std::size_t{0}, n_parts, [&](std::size_t k) {
+    std::vector<std::int64_t>& core_count = core_at[k];
+    std::vector<std::int64_t>& margin_count = margin_at[k];
+    core_count.assign(n_slots, 0);
+    margin_count.assign(n_slots, 0);
+    for_each_ref(
+        [&](std::int32_t, std::int64_t i, bool core) {
+          const auto s = static_cast<std::size_t>(grid.slot_of_linear(i));
+          ++(core ? core_count[s] : margin_count[s]);
+        },
+        part_begin(k), part_begin(k + 1));
+  });
+  grid.offset.assign(n_slots + 1, 0);
+  grid.core_end.assign(n_slots, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_slots, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t s = r.begin(); s < r.end(); ++s) {
+      std::int64_t core = 0, margin = 0;
+      for (std::size_t k = 0; k < n_parts; ++k) {
+        core += core_at[k][s];
+        margin += margin_at[k][s];
+      }
+      grid.core_end[s] = core;  // counts for now
+      grid.offset[s + 1] = core + margin;
+    }
+  });
+  for (std::size_t s = 0; s < n_slots; ++s) {
+    grid.offset[s + 1] += grid.offset[s];
+    grid.core_end[s] += grid.offset[s];
+  }
+  // Counts become each range's first position in the core and in the margin part.
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_slots, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t s = r.begin(); s < r.end(); ++s) {
+      std::int64_t core = grid.offset[s], margin = grid.core_end[s];
+      for (std::size_t k = 0; k < n_parts; ++k) {
+        const std::int64_t n_core = core_at[k][s], n_margin = margin_at[k][s];
+        core_at[k][s] = core;
+        margin_at[k][s] = margin;
+        core += n_core;
+        margin += n_margin;
+      }
+    }
+  });
+  resize_prepared(grid.ref, static_cast<std::size_t>(grid.offset.back()));
+  tbb::parallel_for(std::size_t{0}, n_parts, [&](std::size_t k) {
+    std::vector<std::int64_t>& core_cursor = core_at[k];
+    std::vector<std::int64_t>& margin_cursor = margin_at[k];
+    for_each_ref(
+        [&](std::int32_t f, std::int64_t i, bool core) {
+          const auto s = static_cast<std::size_t>(grid.slot_of_linear(i));
+          grid.ref[static_cast<std::size_t>((core ? core_cursor[s] : margin_cursor[s])++)] = f;
+        },
+        part_begin(k), part_begin(k + 1));
+  });
+  // Per cube: its box for Embree and the far search: the union of its
+  // core triangles' boxes cut to the cube (widened by the slack for the rounding of its
+  // bounds), rounded outward to float. A triangle point x lies in some cube C, whose core list
+  // holds the triangle; x is inside the triangle's box and C, so inside C's box.
+  grid.box.resize(n_slots);
+  grid.slab.resize(n_slots);
+  grid.near_vertex.assign(n_slots, Vec3::Constant(std::numeric_limits<double>::infinity()));
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_slots, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t s = r.begin(); s < r.end(); ++s) {
+      const auto begin = grid.ref.begin() + grid.offset[s], mid = grid.ref.begin() + grid.core_end[s];
+      Vec3 box_lo = Vec3::Constant(std::numeric_limits<double>::infinity()), box_hi = -box_lo;
+      Vec3 flo, fhi;
+      const std::array<std::int64_t, 3> c = grid.coords(grid.cube[s]);
+      Vec3 centre;
+      for (std::size_t k = 0; k < 3; ++k) {
+        centre[static_cast<Eigen::Index>(k)] = grid.origin[static_cast<Eigen::Index>(k)] + (static_cast<double>(c[k]) + 0.5) * grid.cell_mm;
+      }
+      double nearest_sq = std::numeric_limits<double>::infinity();
+      Grid::Slab& slab = grid.slab[s];
+      Vec3 normal = Vec3::Zero();  // area-weighted, oriented by the first face
+      for (auto it = begin; it != mid; ++it) {
+        const Vec3 a = g.V.row(g.F(*it, 0)), b = g.V.row(g.F(*it, 1)), c3 = g.V.row(g.F(*it, 2));
+        const Vec3 n = (b - a).cross(c3 - a);
+        normal += normal.dot(n) < 0 ? -n : n;
+      }
+      if (begin != mid) {  // a true mesh point near the cube (the far search's upper bound)
+        const TriangleHit hit = closest_on_triangle(centre, load_triangle(g.V, g.F, g.kind, *begin));
+        nearest_sq = hit.dist_sq;
+        grid.near_vertex[s] = hit.point;
+      }
+      const double norm = normal.norm();
+      slab.n = norm > 0 ? Vec3(normal / norm) : Vec3::Zero();
+      slab.lo = std::numeric_limits<double>::infinity();
+      slab.hi = -slab.lo;
+      for (auto it = begin; it != mid; ++it) {
+        for (int k = 0; k < 3; ++k) {
+          const double h = slab.n.dot(Vec3(g.V.row(g.F(*it, k))));
+          slab.lo = std::min(slab.lo, h);
+          slab.hi = std::max(slab.hi, h);
+        }
+      }
+      for (auto it = begin; it != mid; ++it) {
+        face_box(*it, flo, fhi);
+        box_lo = box_lo.cwiseMin(flo);
+        box_hi = box_hi.cwiseMax(fhi);
+        for (int k = 0; k < 3; ++k) {
+          const Vec3 v = g.V.row(g.F(*it, k));
+          if ((v - centre).squaredNorm() < nearest_sq) {
+            nearest_sq = (v - centre).squaredNorm();
+            grid.near_vertex[s] = v;
+          }
+        }
+      }
+      std::array<float, 6>& box = grid.box[s];
+      for (std::size_t k = 0; k < 3; ++k) {
+        const auto i = static_cast<Eigen::Index>(k);
+        const double a = grid.origin[i] + static_cast<double>(c[k]) * grid.cell_mm;
+        // (A cube with margin references only has no core: an empty box, never proposed.)
+        box[k] = float_down(std::max(box_lo[i], a - grid.bin_slack_mm));
+        box[k + 3] = float_up(std::min(box_hi[i], a + grid.cell_mm + grid.bin_slack_mm));
+      }
+    }
+  });
+}
 
 }  // namespace
 
 struct SurfaceIndex::Impl {
-  // Declaration order matters: the scene uses F's memory as a shared buffer, and must be
+  // Declaration order matters: the scene's bounds callback reads geom, and the scene must be
   // released before its device, which is released before the error sink it points to.
   Geometry geom;
   Points3& V = geom.V;
@@ -390,13 +786,12 @@ struct SurfaceIndex::Impl {
   double mesh_radius_mm = 0;        // max |recentred vertex|
   std::int64_t n_degenerate = 0;
   std::int64_t n_input_vertices = 0;
-  double block_extent_mm = 0;       // largest diagonal of a block of queries (see Patch)
+  double jump_mm = 0;               // a seed farther than this looks for a face near the query's key
   // Morton keys of the internal faces' centroids (in input coordinates), ascending: a query's
   // own key finds faces near it in O(log F), a first candidate after a jump of the query curve.
   std::optional<MortonKeys> face_morton;
   std::vector<std::uint64_t> face_keys;
   BoundingBox bbox;
-  Lattice lattice;  // groups queries near the surface for a certified answer
   // Declaration order matters: the scene must be released before its device.
   embree_device::Device device{"metrics::SurfaceIndex"};
   embree_device::Scene scene{device};
@@ -517,23 +912,57 @@ inline float culling_radius(double distance_mm, double margin_mm) {
   return std::nextafter(static_cast<float>(r), std::numeric_limits<float>::infinity());
 }
 
-// A single query whose search sphere shrinks as candidates improve (far points, and points
-// whose neighbourhood is not cached in a Patch).
-struct ShrinkingQuery {
-  const Geometry* geometry = nullptr;
+// A far query, in two phases. Phase 1: Embree proposes the occupied cubes whose box meets the
+// search sphere; each cube gives a lower bound L (the distance to its box) on the distance to
+// the triangle points inside it, and an upper bound U on the distance to the mesh (the
+// distance to a vertex of one of its core triangles). The sphere shrinks to the smallest upper bound so far, and every
+// proposed cube with L <= that bound is kept. Phase 2 (far_search) offers the kept cubes' core
+// triangles in ascending L and stops at the first L beyond the best distance. Exact: the closest
+// triangle T has its closest point x in some cube C (core: T), with L(C) <= |q - x| <= every
+// upper bound; C's box contains x, so Embree proposes C (the sphere is never smaller than an
+// upper bound, widened by culling_radius), it is kept, and reached before the stop.
+struct FarQuery {
+  const Grid* grid = nullptr;
   Vec3 q = Vec3::Zero();  // recentred [mm]
   double margin_mm = 0;
-  Best best;
+  double upper_sq = 0;    // the smallest upper bound so far, squared
+  double radius_mm = 0;   // the mesh's (R)
+  std::vector<std::pair<double, std::int32_t>>* kept = nullptr;  // (L², slot)
 };
 
-bool shrinking_callback(RTCPointQueryFunctionArguments* args) {
-  auto* s = static_cast<ShrinkingQuery*>(args->userPtr);
-  const auto f = static_cast<std::int32_t>(args->primID);
-  const Geometry& g = *s->geometry;
-  if (!offer(s->best, s->q, load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)])) {
-    return false;
+bool far_callback(RTCPointQueryFunctionArguments* args) {
+  auto* s = static_cast<FarQuery*>(args->userPtr);
+  const auto slot = static_cast<std::int32_t>(args->primID);
+  const std::array<float, 6>& box = s->grid->box[static_cast<std::size_t>(slot)];
+  // The closest point x of a core face inside the cube lies in the box and in the slab. With q'
+  // the projection of q on the slab's mid plane, h the distance from q to the slab and t its
+  // thickness, |q - x|² = (n·(q - x))² + |P(q - x)|² >= h² + max(0, dist(q', box) - t/2)² (P the
+  // projection along n: |P(q - x)| = |q' - P x| >= |q' - x| - t/2). A slab bound alone does not
+  // separate the cubes of a flat region; with the lateral term it does.
+  const Grid::Slab& slab = s->grid->slab[static_cast<std::size_t>(slot)];
+  const double along = slab.n.dot(s->q);
+  const double mid = 0.5 * (slab.lo + slab.hi), half = 0.5 * (slab.hi - slab.lo);
+  const double h = std::max({slab.lo - along, along - slab.hi, 0.0});
+  const Vec3 projected = s->q - (along - mid) * slab.n;
+  double box_sq = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double below = static_cast<double>(box[static_cast<std::size_t>(k)]) - projected[k];
+    const double above = projected[k] - static_cast<double>(box[static_cast<std::size_t>(k) + 3]);
+    const double gap = std::max({below, above, 0.0});
+    box_sq += gap * gap;
   }
-  const float r = culling_radius(std::sqrt(s->best.dist_sq), s->margin_mm);
+  const double lateral = std::max(0.0, std::sqrt(box_sq) - half);
+  // Rounding of all the above (a few operations on numbers below |q| + R) is far inside the
+  // relative slack: the bound is lowered by it, so it stays a lower bound.
+  const double lower = std::max(0.0, std::sqrt(h * h + lateral * lateral) - 1e-9 * (s->q.norm() + s->radius_mm));
+  const double lower_sq = lower * lower;
+  // (1e-12: the bounds' own rounding, ~1e-16 relative, may not decide; kept means tested.)
+  if (lower_sq > s->upper_sq * (1 + 1e-12)) return false;
+  s->kept->push_back({lower_sq, slot});
+  const double upper_sq = (s->grid->near_vertex[static_cast<std::size_t>(slot)] - s->q).squaredNorm();
+  if (upper_sq >= s->upper_sq) return false;
+  s->upper_sq = upper_sq;
+  const float r = culling_radius(std::sqrt(upper_sq), s->margin_mm);
   if (r < args->query->radius) {
     args->query->radius = r;
     return true;
@@ -541,71 +970,78 @@ bool shrinking_callback(RTCPointQueryFunctionArguments* args) {
   return false;
 }
 
-// Scan points come in dense runs along the Morton curve. A block of consecutive queries that
-// fits in a small box (about two triangles wide) is answered together: one Embree point query
-// of fixed radius R around the block's centre collects every triangle that meets the ball
-// B(centre, R), with R chosen so that each member's own search ball B(q, d_q) (d_q an upper
-// bound on its distance: the exact distance to a nearby face) lies inside it. Every triangle
-// that could be closest to a member is then in the block's list, and the exact answer is the
-// minimum over that list: one BVH traversal for the whole block instead of one per point. Each
-// answer is still the exact global minimum, so blocks change the speed, never the result.
-struct PatchTriangle {
+// The exact answer for q given a candidate b (its distance is the first upper bound).
+void far_search(RTCScene scene, const Geometry& g, const Vec3& q, double mesh_radius_mm, Best& b,
+                std::vector<std::pair<double, std::int32_t>>& kept) {
+  const Grid& grid = g.grid;
+  FarQuery fq;
+  fq.grid = &grid;
+  fq.q = q;
+  fq.margin_mm = kMarginRel * (q.norm() + mesh_radius_mm);
+  fq.upper_sq = b.dist_sq;
+  fq.radius_mm = mesh_radius_mm;
+  fq.kept = &kept;
+  kept.clear();
+  RTCPointQuery query;
+  query.x = static_cast<float>(q.x());
+  query.y = static_cast<float>(q.y());
+  query.z = static_cast<float>(q.z());
+  query.time = 0.0f;
+  query.radius = culling_radius(std::sqrt(b.dist_sq), fq.margin_mm);
+  RTCPointQueryContext context;
+  rtcInitPointQueryContext(&context);
+  rtcPointQuery(scene, &query, &context, far_callback, &fq);
+  std::sort(kept.begin(), kept.end());
+  const double slack = kBoundRel * (q.norm() + mesh_radius_mm);
+  for (const auto& [lower_sq, slot] : kept) {
+    const double reach = std::sqrt(b.dist_sq) + slack;
+    if (lower_sq > reach * reach) break;
+    for (auto i = grid.offset[static_cast<std::size_t>(slot)]; i < grid.core_end[static_cast<std::size_t>(slot)]; ++i) {
+      const std::int32_t f = grid.ref[static_cast<std::size_t>(i)];
+      offer(b, q, load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)]);
+    }
+  }
+}
+
+// Embree's box of an occupied cube (see build_grid).
+void cube_bounds(const RTCBoundsFunctionArguments* args) {
+  const Geometry& g = *static_cast<const Geometry*>(args->geometryUserPtr);
+  const std::array<float, 6>& box = g.grid.box[static_cast<std::size_t>(args->primID)];
+  RTCBounds* b = args->bounds_o;
+  b->lower_x = box[0];
+  b->lower_y = box[1];
+  b->lower_z = box[2];
+  b->upper_x = box[3];
+  b->upper_y = box[4];
+  b->upper_z = box[5];
+}
+
+// One certificate cube's candidates (see Grid): its listed triangles, with their bounding
+// planes for plane_bounds (padded to a multiple of 8 with infinite bounds).
+struct ListedTriangle {
   Triangle t;
   std::int32_t face, original;
 };
-struct Patch {
-  const Geometry* geometry = nullptr;
-  Vec3 centre = Vec3::Zero();
-  double radius_sq_mm2 = 0;  // keep triangles whose bounding box meets B(centre, radius)
-  std::vector<PatchTriangle> triangles;
-};
-
-bool collect_callback(RTCPointQueryFunctionArguments* args) {
-  auto* patch = static_cast<Patch*>(args->userPtr);
-  const auto f = static_cast<std::int32_t>(args->primID);
-  const Geometry& g = *patch->geometry;
-  const Triangle t = load_triangle(g.V, g.F, g.kind, f);
-  // Embree offers whole leaves; a triangle whose box misses the ball cannot meet it.
-  const Vec3 gap = (t.lo - patch->centre).cwiseMax(patch->centre - t.hi).cwiseMax(0.0);
-  if (gap.squaredNorm() <= patch->radius_sq_mm2) {
-    patch->triangles.push_back({t, f, g.original_face[static_cast<std::size_t>(f)]});
-  }
-  return false;  // the radius stays: the patch is the whole ball
-}
-
-// One certificate cube's candidates (see Lattice): the triangles whose box meets the cube's
-// ball, with their bounding planes for plane_bounds (padded to a multiple of 8 with infinite bounds).
 struct CellCandidates {
-  Vec3 centre = Vec3::Zero();
-  Patch patch;
+  std::vector<ListedTriangle> triangles;
   std::vector<double> plane, bound;  // kPlaneRows rows of `stride`; one lb² per triangle
   std::size_t stride = 0;
 
-  // Collects the ball of the cube with lattice coordinates c.
-  void collect(RTCScene scene, const Lattice& lattice, const std::array<std::int64_t, 3>& c, double mesh_radius_mm) {
-    for (int k = 0; k < 3; ++k) {
-      centre[k] = lattice.origin[k] + (static_cast<double>(c[static_cast<std::size_t>(k)]) + 0.5) * lattice.cell_mm;
+  void load(const Geometry& g, std::size_t slot) {
+    const Grid& grid = g.grid;
+    triangles.clear();
+    for (auto i = grid.offset[slot]; i < grid.offset[slot + 1]; ++i) {
+      const std::int32_t f = grid.ref[static_cast<std::size_t>(i)];
+      triangles.push_back({load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)]});
     }
-    patch.triangles.clear();
-    patch.centre = centre;
-    patch.radius_sq_mm2 = lattice.ball_mm * lattice.ball_mm * (1 + 1e-9);
-    RTCPointQuery query;
-    query.x = static_cast<float>(centre.x());
-    query.y = static_cast<float>(centre.y());
-    query.z = static_cast<float>(centre.z());
-    query.time = 0.0f;
-    query.radius = culling_radius(lattice.ball_mm, kMarginRel * (centre.norm() + lattice.ball_mm + mesh_radius_mm));
-    RTCPointQueryContext context;
-    rtcInitPointQueryContext(&context);
-    rtcPointQuery(scene, &query, &context, collect_callback, &patch);
-    const std::size_t n_listed = patch.triangles.size();
+    const std::size_t n_listed = triangles.size();
     stride = (n_listed + 7) & ~std::size_t{7};
     plane.assign(kPlaneRows * stride, 0.0);
     bound.resize(stride);
     // Padding: an infinite bound, never the smallest.
     for (std::size_t t = n_listed; t < stride; ++t) plane[3 * stride + t] = std::numeric_limits<double>::infinity();
     for (std::size_t t = 0; t < n_listed; ++t) {
-      const Triangle& tri = patch.triangles[t].t;
+      const Triangle& tri = triangles[t].t;
       if (tri.kind != kRegular) continue;
       const Vec3 n = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]);
       double l_sq = 0;
@@ -626,21 +1062,21 @@ struct CellCandidates {
     }
   }
 
-  // The exact minimum over the collected triangles. The one with the smallest lower bound is
-  // offered first: lb is its exact distance when the query projects inside it, so it is nearly
-  // always the answer, and its distance then leaves only near-ties to test.
+  // The exact minimum over the listed triangles (at least one). The one with the smallest lower
+  // bound is offered first: lb is its exact distance when the query projects inside it, so it is
+  // nearly always the answer, and its distance then leaves only near-ties to test.
   Best nearest(const Vec3& p, double mesh_radius_mm) {
     Best b;
-    const std::size_t n_listed = patch.triangles.size();
+    const std::size_t n_listed = triangles.size();
     // (The padding's bounds are infinite, so the smallest is a listed triangle; min() is a guard.)
     const std::size_t first = std::min(plane_bounds(plane.data(), stride, stride, p, bound.data()), n_listed - 1);
-    const PatchTriangle& likely = patch.triangles[first];
+    const ListedTriangle& likely = triangles[first];
     offer(b, p, likely.t, likely.face, likely.original);
     const double d = std::sqrt(b.dist_sq) + kBoundRel * (p.norm() + mesh_radius_mm);
     const double limit = d * d;
     for (std::size_t t = 0; t < n_listed; ++t) {
       if (bound[t] > limit || t == first) continue;
-      const PatchTriangle& pt = patch.triangles[t];
+      const ListedTriangle& pt = triangles[t];
       offer(b, p, pt.t, pt.face, pt.original);
     }
     return b;
@@ -962,9 +1398,9 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
     for (Eigen::Index f = r.begin(); f < r.end(); ++f) m.kind[static_cast<std::size_t>(f)] = classify_face(m.V, m.F, f);
   });
   m.n_degenerate = std::count_if(m.kind.begin(), m.kind.end(), [](std::uint8_t k) { return k != kRegular; });
-  // Blocks about 1.5 triangles wide (measured best between 1 and 3): wide enough for a run of scan points, small enough that
-  // testing every collected triangle stays cheap. Fixed blocks summed in order, so that the
-  // value does not depend on the thread count (results never depend on it; timings would).
+  // Mean edge length, in fixed blocks summed in order, so that it does not depend on the thread
+  // count (results never depend on it; timings would).
+  double mean_edge_mm = 0;
   {
     constexpr Eigen::Index kBlock = 65536;
     const Eigen::Index n_blocks = (n_f + kBlock - 1) / kBlock;
@@ -978,48 +1414,22 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
     });
     double edge_sum_mm = 0;
     for (const double p : partial) edge_sum_mm += p;
-    m.block_extent_mm = 1.5 * edge_sum_mm / static_cast<double>(3 * n_f);
+    mean_edge_mm = edge_sum_mm / static_cast<double>(3 * n_f);
   }
+  // A seed farther than 1.5 mean edges is probably a jump of the query curve (see closest()).
+  m.jump_mm = 1.5 * mean_edge_mm;
 
-  {
-    // Cubes three mean edges wide, delta a fifth of one (measured best among 1-5 edges and
-    // 0.2-0.5, docs/metrics.md): a ball holds ~80 triangles, the cube ~20 scan points, and all
-    // scan points but the outliers are certified.
-    const double mean_edge_mm = m.block_extent_mm / 1.5;
-    constexpr double cell_rel = 3.0, delta_rel = 0.2;
-    if (mean_edge_mm > 0) {
-      m.lattice.usable = true;
-      m.lattice.cell_mm = cell_rel * mean_edge_mm;
-      m.lattice.inv_cell = 1 / m.lattice.cell_mm;
-      m.lattice.origin = (lo - m.centre_mm).array() - 0.5 * m.lattice.cell_mm;
-      m.lattice.ball_mm = 0.5 * std::sqrt(3.0) * m.lattice.cell_mm + delta_rel * mean_edge_mm;
-    }
-  }
+  build_grid(m.geom, lo - m.centre_mm, hi - m.centre_mm, mean_edge_mm, m.mesh_radius_mm);
 
-  // Compact: triangles stored by index (Triangle4i), not by copied vertices: less memory and
-  // cache traffic; the callback reads our double vertices anyway. High quality: a better SAH
-  // tree visits fewer nodes per query (see docs/metrics.md for the measured build/query trade).
-  rtcSetSceneFlags(m.scene.get(), RTC_SCENE_FLAG_COMPACT);
+  // Embree's BVH over the occupied cubes, one user primitive each, boxed by cube_bounds: it
+  // serves the far queries (closest()); the grid answers the others.
   rtcSetSceneBuildQuality(m.scene.get(), RTC_BUILD_QUALITY_HIGH);
-
-  RTCGeometry geometry = rtcNewGeometry(m.device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
-  m.throw_if_failed("creating a triangle geometry");
-  // rtcSetNewGeometryBuffer pads the vertex buffer for Embree's 16-byte SIMD loads.
-  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                               3 * sizeof(float), static_cast<std::size_t>(m.V.rows())));
-  if (!vertices) {
-    rtcReleaseGeometry(geometry);
-    m.throw_if_failed("allocating the vertex buffer");
-    throw DependencyError("metrics::SurfaceIndex: Embree returned no vertex buffer");
-  }
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, m.V.rows(), 8192), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    for (Eigen::Index v = r.begin(); v < r.end(); ++v) {
-      for (int k = 0; k < 3; ++k) vertices[3 * v + k] = static_cast<float>(m.V(v, k));
-    }
-  });
-  // The int32 row-major #F×3 index matrix has exactly Embree's UINT3 layout (indices validated >= 0).
-  rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, m.F.data(), 0,
-                             3 * sizeof(std::int32_t), static_cast<std::size_t>(m.F.rows()));
+  RTCGeometry geometry = rtcNewGeometry(m.device.get(), RTC_GEOMETRY_TYPE_USER);
+  m.throw_if_failed("creating a user geometry");
+  rtcSetGeometryUserPrimitiveCount(geometry, static_cast<unsigned int>(m.geom.grid.n_cubes()));
+  // The bounds callback receives the geometry's user data as geometryUserPtr.
+  rtcSetGeometryUserData(geometry, &m.geom);
+  rtcSetGeometryBoundsFunction(geometry, cube_bounds, &m.geom);
   rtcCommitGeometry(geometry);
   rtcAttachGeometry(m.scene.get(), geometry);
   rtcReleaseGeometry(geometry);  // the scene keeps its own reference
@@ -1112,15 +1522,16 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
   // triangles stay in cache, and the previous query's closest face is an excellent first guess.
   std::vector<std::uint64_t> order;
   resize_prepared(order, n_rows);
-  // With the certified cells, along a curve that nests in the cubes: each cube's queries come
-  // together and share one point query.
+  // Along a curve that nests in the grid's cubes: each cube's queries come together and share
+  // its candidate list.
+  const Grid& grid = m.geom.grid;
   std::optional<MortonKeys> cell_morton;
-  if (m.lattice.usable) {
+  {
     // Cells over the queries' box (points beyond it share the border cells: still exact).
-    const Eigen::Vector3d origin = m.lattice.origin + m.centre_mm;
-    const double cells = ((extent.hi - origin).cwiseMax(0.0) * m.lattice.inv_cell).maxCoeff() + 1;
+    const Eigen::Vector3d origin = grid.origin + m.centre_mm;
+    const double cells = ((extent.hi - origin).cwiseMax(0.0) * grid.inv_cell).maxCoeff() + 1;
     if (extent.lo.minCoeff() > -1e15 && cells < 1e6) {
-      cell_morton = MortonKeys::aligned(n_q, origin, m.lattice.cell_mm, static_cast<std::int64_t>(cells));
+      cell_morton = MortonKeys::aligned(n_q, origin, grid.cell_mm, static_cast<std::int64_t>(cells));
     }
   }
   const MortonKeys morton = cell_morton ? *cell_morton : MortonKeys(n_q, extent.lo, extent.hi);
@@ -1139,18 +1550,18 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
   std::atomic<std::int64_t> n_undefined{0};
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_chunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
     // The whole chunk (q_all, row_all, best_all) and the queries the certificate leaves open
-    // (q, row, answers; cell_best their best collected candidate, pending their place in the chunk).
+    // (q, row, answers; cell_best their best listed candidate, pending their place in the chunk).
     std::vector<Vec3> q_all(kChunk), q(kChunk);
     std::vector<Best> best_all(kChunk), answers(kChunk), cell_best(kChunk);
     std::vector<Eigen::Index> row_all(kChunk), row(kChunk);
     std::vector<std::size_t> pending(kChunk);
-    std::vector<Offered> offered(kChunk);
-    Patch patch;
-    patch.geometry = &m.geom;
-    patch.triangles.reserve(256);
+    Offered offered;
+    std::vector<std::int32_t> gathered;  // the union of some cubes' lists (near fallback)
+    gathered.reserve(1024);
+    std::vector<std::pair<double, std::int32_t>> kept;  // cubes of a far search
+    kept.reserve(1024);
     CellCandidates cell;  // the current certificate cube's triangles
-    cell.patch.geometry = &m.geom;
-    cell.patch.triangles.reserve(256);
+    cell.triangles.reserve(256);
     std::int64_t local_undefined = 0;
     for (std::size_t chunk = r.begin(); chunk < r.end(); ++chunk) {
       const std::size_t first = chunk * kChunk;
@@ -1159,39 +1570,40 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
         row_all[j] = morton.index(order[first + j]);
         q_all[j] = Vec3(queries.row(row_all[j])) - m.centre_mm;
       }
-      // Pass 1, the certificate cells (see Lattice): per cell one Embree query collects the
-      // triangles that meet its ball; each member's exact minimum over them is final when it
-      // lies inside the ball.
+      // Pass 1, the certificate (see Grid): each query in an occupied cube C is minimised
+      // exactly over C's list; the answer is final when d <= delta + (distance to C's boundary).
       std::size_t n = 0;
       {
-        const Lattice& lattice = m.lattice;
-        std::array<std::int64_t, 3> cached{0, 0, 0};
-        bool have_cell = false;
+        std::int64_t cached = -1;
         for (std::size_t j = 0; j < n_all; ++j) {
           const Vec3& p = q_all[j];
           std::array<std::int64_t, 3> c{};
-          bool usable = lattice.usable;
-          for (int k = 0; k < 3 && usable; ++k) {
-            const double x = std::floor((p[k] - lattice.origin[k]) * lattice.inv_cell);
-            usable = std::abs(x) < 0x1p52;  // a far point: the fallback below
-            c[static_cast<std::size_t>(k)] = usable ? static_cast<std::int64_t>(x) : 0;
-          }
-          if (usable && (!have_cell || c != cached)) {
-            have_cell = true;
-            cached = c;
-            cell.collect(m.scene.get(), lattice, c, m.mesh_radius_mm);
-          }
-          if (!usable || cell.patch.triangles.empty()) {  // no triangle within the ball
+          for (std::size_t k = 0; k < 3; ++k) c[k] = grid.axis_cell(p[static_cast<Eigen::Index>(k)], k);
+          const std::int64_t slot = grid.slot(c);
+          if (slot < 0) {  // outside the grid, or no triangle near this cube
             cell_best[n] = Best{};
             row[n] = row_all[j];
             q[n] = p;
             pending[n++] = j;
             continue;
           }
+          if (slot != cached) {
+            cached = slot;
+            cell.load(m.geom, static_cast<std::size_t>(slot));
+          }
           const Best b = cell.nearest(p, m.mesh_radius_mm);
-          // Every triangle at most as far as the best lies in B(p, best) ⊂ B(centre, ball):
-          // collected (the collection's slack, 1e-9 relative, dwarfs the rounding here).
-          if (std::sqrt(b.dist_sq) + (p - cell.centre).norm() <= lattice.ball_mm) {
+          // The room B(p, d) has inside C grown by delta. The cube's bounds and the differences
+          // are rounded (below 1e-15 of |p| + R + s), d is computed in double like every rival's
+          // distance (a triangle that ties or beats it in double is within d(1 + 1e-15) + 1e-15
+          // (|p| + R)): the 1e-9 slack covers all of it, and the binning's own slack is extra.
+          double room = std::numeric_limits<double>::infinity();
+          for (std::size_t k = 0; k < 3; ++k) {
+            const auto i = static_cast<Eigen::Index>(k);
+            const double a = grid.origin[i] + static_cast<double>(c[k]) * grid.cell_mm;
+            room = std::min({room, p[i] - a, a + grid.cell_mm - p[i]});
+          }
+          const double slack = 1e-9 * (p.norm() + m.mesh_radius_mm + grid.cell_mm);
+          if (std::sqrt(b.dist_sq) + slack <= grid.delta_mm + room) {
             best_all[j] = b;
           } else {
             cell_best[n] = b;
@@ -1201,126 +1613,77 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
           }
         }
       }
-      // Every query first gets a real candidate: the previous answer's face (after a jump of
-      // the query curve, the nearest of the faces next to it on the face curve), improved by
-      // descend(). Its distance is a tight bound, which keeps the BVH searches below small.
-      const double block_extent_sq = m.block_extent_mm * m.block_extent_mm;
+      // Pass 2, the rest. Every query first gets a real candidate: its best listed triangle, if
+      // any, and the previous answer's face (after a jump of the query curve, the nearest of the
+      // faces next to it on the face curve), improved by descend(). Its distance D is a tight
+      // bound. If B(q, D) overlaps few cubes, the union of their lists holds every triangle
+      // that can beat or tie D (see Grid), and the answer is the minimum over it; otherwise
+      // Embree's BVH over the cubes runs a search whose radius shrinks from D.
+      const double jump_sq = m.jump_mm * m.jump_mm;
       std::int32_t warm_face = -1;
-      auto seed = [&](std::size_t j) {
-        Best& b = answers[j];
-        b = cell_best[j];
-        Offered& o = offered[j];
-        o.n = 0;
-        if (b.face >= 0) o.add(b.face);
+      for (std::size_t s = 0; s < n; ++s) {
+        Best& b = answers[s];
+        b = cell_best[s];
+        offered.n = 0;
+        if (b.face >= 0) offered.add(b.face);
         if (warm_face >= 0 && warm_face != b.face) {
-          offer(b, q[j], load_triangle(m.V, m.F, m.kind, warm_face), warm_face,
+          offer(b, q[s], load_triangle(m.V, m.F, m.kind, warm_face), warm_face,
                 m.geom.original_face[static_cast<std::size_t>(warm_face)]);
-          o.add(warm_face);
+          offered.add(warm_face);
         }
-        if (!(b.dist_sq <= block_extent_sq)) {
-          const std::uint64_t key = m.face_morton->key(q[j] + m.centre_mm, 0);
+        if (!(b.dist_sq <= jump_sq)) {
+          const std::uint64_t key = m.face_morton->key(q[s] + m.centre_mm, 0);
           const auto at = static_cast<std::ptrdiff_t>(std::lower_bound(m.face_keys.begin(), m.face_keys.end(), key) -
                                                       m.face_keys.begin());
           const auto n_f = static_cast<std::ptrdiff_t>(m.face_keys.size());
           std::int32_t nearest = -1;
           double nearest_sq = b.dist_sq;
           for (std::ptrdiff_t f = std::max<std::ptrdiff_t>(0, at - 4); f < std::min(n_f, at + 4); ++f) {
-            const double d_sq = (q[j] - Vec3(m.V.row(m.F(f, 0)))).squaredNorm();
+            const double d_sq = (q[s] - Vec3(m.V.row(m.F(f, 0)))).squaredNorm();
             if (d_sq < nearest_sq) {
               nearest_sq = d_sq;
               nearest = static_cast<std::int32_t>(f);
             }
           }
           if (nearest >= 0) {
-            offer(b, q[j], load_triangle(m.V, m.F, m.kind, nearest), nearest,
+            offer(b, q[s], load_triangle(m.V, m.F, m.kind, nearest), nearest,
                   m.geom.original_face[static_cast<std::size_t>(nearest)]);
-            o.add(nearest);
+            offered.add(nearest);
           }
         }
-        descend(b, q[j], m.geom, m.sign, o);
-        warm_face = b.face;
-      };
-      std::size_t s = 0;
-      bool seeded = false;  // answers[s] already seeded (it ended the previous block)
-      while (s < n) {
-        if (!seeded) seed(s);
-        seeded = false;
-        // Grow a block while its members stay close together and close to the surface.
-        Vec3 lo = q[s], hi = q[s];
-        std::size_t e = s;
-        if (answers[s].dist_sq <= block_extent_sq) {
-          ++e;
-          while (e < n && e - s < kMaxBlock) {
-            const Vec3 new_lo = lo.cwiseMin(q[e]), new_hi = hi.cwiseMax(q[e]);
-            if ((new_hi - new_lo).squaredNorm() > block_extent_sq) break;
-            seed(e);
-            if (!(answers[e].dist_sq <= block_extent_sq)) {
-              seeded = true;
-              break;
+        descend(b, q[s], m.geom, m.sign, offered);
+        if (b.face < 0) {
+          // Cannot happen (the face curve always offers a face): fail loudly, not wrongly.
+          throw DependencyError("metrics::SurfaceIndex::closest: no candidate face for query row " + std::to_string(row[s]));
+        }
+        // B(q, D), widened for rounding like the certificate's slack, in cubes.
+        const double reach = std::sqrt(b.dist_sq) * (1 + 1e-9) + 1e-9 * (q[s].norm() + m.mesh_radius_mm + grid.cell_mm);
+        std::array<std::int64_t, 3> lo{}, hi{};
+        const bool inside = grid.range(q[s], q[s], reach, lo, hi);
+        const std::int64_t n_cubes = inside ? (hi[0] - lo[0] + 1) * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1) : 0;
+        if (inside && n_cubes <= kNearCubes) {
+          gathered.clear();
+          for (std::int64_t z = lo[2]; z <= hi[2]; ++z) {
+            for (std::int64_t y = lo[1]; y <= hi[1]; ++y) {
+              for (std::int64_t x = lo[0]; x <= hi[0]; ++x) {
+                const std::int64_t slot = grid.slot({x, y, z});
+                if (slot < 0) continue;
+                gathered.insert(gathered.end(), grid.ref.begin() + grid.offset[static_cast<std::size_t>(slot)],
+                                grid.ref.begin() + grid.core_end[static_cast<std::size_t>(slot)]);
+              }
             }
-            lo = new_lo;
-            hi = new_hi;
-            ++e;
           }
-        }
-        if (e == s) {
-          // A lone point (far from the surface): a single query whose radius shrinks as
-          // candidates improve.
-          ShrinkingQuery single;
-          single.geometry = &m.geom;
-          single.q = q[s];
-          single.margin_mm = kMarginRel * (q[s].norm() + m.mesh_radius_mm);
-          single.best = answers[s];
-          RTCPointQuery query;
-          query.x = static_cast<float>(q[s].x());
-          query.y = static_cast<float>(q[s].y());
-          query.z = static_cast<float>(q[s].z());
-          query.time = 0.0f;
-          query.radius = std::isfinite(single.best.dist_sq) ? culling_radius(std::sqrt(single.best.dist_sq), single.margin_mm)
-                                                            : std::numeric_limits<float>::infinity();
-          RTCPointQueryContext context;
-          rtcInitPointQueryContext(&context);
-          rtcPointQuery(m.scene.get(), &query, &context, shrinking_callback, &single);
-          answers[s] = single.best;
-          e = s + 1;
+          std::sort(gathered.begin(), gathered.end());
+          gathered.erase(std::unique(gathered.begin(), gathered.end()), gathered.end());
+          for (const std::int32_t f : gathered) {
+            if (!offered.has(f)) {
+              offer(b, q[s], load_triangle(m.V, m.F, m.kind, f), f, m.geom.original_face[static_cast<std::size_t>(f)]);
+            }
+          }
         } else {
-          // Every triangle that can beat or tie member j's candidate meets B(q_j, D_j), D_j its
-          // distance (computed in double like every other, see kRadiusRel); the block's ball
-          // holds all of these balls.
-          const Vec3 centre = 0.5 * (lo + hi);
-          double radius_mm = 0;
-          for (std::size_t j = s; j < e; ++j) {
-            radius_mm = std::max(radius_mm, (q[j] - centre).norm() + std::sqrt(answers[j].dist_sq));
-          }
-          // The factor covers the rounding of the line above: every member's ball is inside.
-          radius_mm *= 1 + 1e-9;
-          patch.triangles.clear();
-          patch.centre = centre;
-          patch.radius_sq_mm2 = radius_mm * radius_mm * (1 + 1e-9);
-          RTCPointQuery query;
-          query.x = static_cast<float>(centre.x());
-          query.y = static_cast<float>(centre.y());
-          query.z = static_cast<float>(centre.z());
-          query.time = 0.0f;
-          query.radius = culling_radius(radius_mm, kMarginRel * (centre.norm() + radius_mm + m.mesh_radius_mm));
-          RTCPointQueryContext context;
-          rtcInitPointQueryContext(&context);
-          rtcPointQuery(m.scene.get(), &query, &context, collect_callback, &patch);
-          for (std::size_t j = s; j < e; ++j) {
-            for (const PatchTriangle& pt : patch.triangles) {
-              if (!offered[j].has(pt.face)) offer(answers[j], q[j], pt.t, pt.face, pt.original);
-            }
-          }
+          far_search(m.scene.get(), m.geom, q[s], m.mesh_radius_mm, b, kept);
         }
-        for (std::size_t j = s; j < e; ++j) {
-          if (answers[j].face < 0) {
-            // Cannot happen with a valid scene (every face is a primitive): fail loudly, not wrongly.
-            throw DependencyError("metrics::SurfaceIndex::closest: Embree returned no triangle for query row " +
-                                  std::to_string(row[j]));
-          }
-        }
-        if (!seeded) warm_face = answers[e - 1].face;
-        s = e;
+        warm_face = b.face;
       }
       for (std::size_t k = 0; k < n; ++k) best_all[pending[k]] = answers[k];
 

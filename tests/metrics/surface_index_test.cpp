@@ -712,6 +712,117 @@ TEST(SurfaceIndex, CertifiedCellsWithNeedleTriangles) {
   expect_matches_brute_force(mesh, dense_scan(mesh, 25, 2000, 0.5), "needles");
 }
 
+// A planar grid of (nx - 1) × (ny - 1) squares of side `step`, two triangles each, at height z.
+TriMesh plane_patch(int nx, int ny, double step, double z, double x0 = 0) {
+  TriMesh mesh;
+  mesh.V.resize(nx * ny, 3);
+  for (int j = 0; j < ny; ++j) {
+    for (int i = 0; i < nx; ++i) mesh.V.row(j * nx + i) << x0 + i * step, j * step, z + 0.01 * std::sin(i + 2.0 * j);
+  }
+  mesh.F.resize(2 * (nx - 1) * (ny - 1), 3);
+  Eigen::Index f = 0;
+  for (int j = 0; j + 1 < ny; ++j) {
+    for (int i = 0; i + 1 < nx; ++i) {
+      const std::int32_t a = j * nx + i, b = a + 1, c = a + nx, d = c + 1;
+      mesh.F.row(f++) << a, b, d;
+      mesh.F.row(f++) << a, d, c;
+    }
+  }
+  return mesh;
+}
+
+TriMesh merged(const TriMesh& a, const TriMesh& b) {
+  TriMesh m;
+  m.V.resize(a.V.rows() + b.V.rows(), 3);
+  m.V << a.V, b.V;
+  m.F.resize(a.F.rows() + b.F.rows(), 3);
+  m.F << a.F, (b.F.array() + static_cast<std::int32_t>(a.V.rows())).matrix();
+  return m;
+}
+
+TEST(SurfaceIndex, GridCertificateEdgesAndNeighbourCubes) {
+  // Two planes 1.5 mm apart, the upper one covering only half of the lower (mean edge ~0.3 mm,
+  // cubes ~1 mm): queries at every height between and around them, on a lattice finer than
+  // the cubes with points exactly on and just beside multiples of the step (cube faces lie at
+  // such offsets from the box corner) and at distances on both sides of the certificate's
+  // margin, so that the closest triangle often lies only in a neighbouring cube.
+  const TriMesh mesh = merged(plane_patch(21, 21, 0.25, 0), plane_patch(11, 21, 0.25, 1.5, 0.1));
+  std::vector<Vec3> points;
+  Rng rng(31);
+  for (int i = 0; i < 1500; ++i) {
+    const double x = rng.uniform(-1, 6), y = rng.uniform(-1, 6), z = rng.uniform(-2, 3.5);
+    points.push_back({x, y, z});
+  }
+  for (int i = -4; i <= 28; ++i) {
+    for (const double dz : {0.0, 1e-9, 0.05, 0.1873, 0.25, 0.5, 0.75, 1.0, 1.2}) {
+      const double x = 0.125 * i, y = 0.125 * ((7 * i) % 41);
+      for (const double eps : {-1e-12, 0.0, 1e-12}) points.push_back({x + eps, y - eps, dz});
+    }
+  }
+  Points3 P(static_cast<Eigen::Index>(points.size()), 3);
+  for (std::size_t i = 0; i < points.size(); ++i) P.row(static_cast<Eigen::Index>(i)) = points[i];
+  expect_matches_brute_force(mesh, P, "two planes");
+}
+
+TEST(SurfaceIndex, GridFarOutliersAndQueriesOutsideTheGrid) {
+  const TriMesh mesh = talus();
+  const BoundingBox box = bounding_box(mesh.V);
+  Rng rng(32);
+  std::vector<Vec3> points;
+  // Outliers 10 to 1000 mm from a surface point, in random directions (the far search).
+  for (const double d : {10.0, 30.0, 100.0, 300.0, 1000.0}) {
+    for (int i = 0; i < 30; ++i) {
+      const auto v = static_cast<Eigen::Index>(rng.below(static_cast<std::uint64_t>(mesh.V.rows())));
+      points.push_back(Vec3(mesh.V.row(v)) + d * Vec3(rng.normal(), rng.normal(), rng.normal()).normalized());
+    }
+  }
+  // Just outside the mesh's box on every side (negative cube coordinates and beyond the last
+  // cube), 0 to 3 mm out.
+  for (int i = 0; i < 300; ++i) {
+    Vec3 p;
+    for (int k = 0; k < 3; ++k) p[k] = rng.uniform(box.min_mm[k], box.max_mm[k]);
+    const int axis = i % 3;
+    p[axis] = (i / 3) % 2 ? box.max_mm[axis] + rng.uniform(0, 3) : box.min_mm[axis] - rng.uniform(0, 3);
+    points.push_back(p);
+  }
+  Points3 P(static_cast<Eigen::Index>(points.size()), 3);
+  for (std::size_t i = 0; i < points.size(); ++i) P.row(static_cast<Eigen::Index>(i)) = points[i];
+  expect_matches_brute_force(mesh, P, "far and outside");
+}
+
+TEST(SurfaceIndex, GridDegenerateLattices) {
+  // Many tiny triangles and one huge tilted one (2000 mm, its box spans the whole grid in all
+  // three axes): the cube budget makes the cubes grow; and the opposite, many large triangles
+  // and one tiny one (1e-4 mm) with queries around it.
+  TriMesh tiny = sim::make_icosphere(0.5, 3);
+  const Eigen::Index n_v = tiny.V.rows(), n_f = tiny.F.rows();
+  tiny.V.conservativeResize(n_v + 3, 3);
+  tiny.V.row(n_v) << -1000, -900, -800;
+  tiny.V.row(n_v + 1) << 1000, -700, 900;
+  tiny.V.row(n_v + 2) << 100, 1000, 1000;
+  tiny.F.conservativeResize(n_f + 1, 3);
+  tiny.F.row(n_f) << static_cast<std::int32_t>(n_v), static_cast<std::int32_t>(n_v + 1), static_cast<std::int32_t>(n_v + 2);
+  Points3 P = dense_scan(tiny, 33, 1500, 0.3);
+  Rng rng(34);
+  for (Eigen::Index i = 0; i < 200; ++i) P.row(i) = 1200 * Eigen::RowVector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+  expect_matches_brute_force(tiny, P, "tiny and huge");
+
+  TriMesh large = sim::make_icosphere(50, 2);
+  const Eigen::Index m_v = large.V.rows(), m_f = large.F.rows();
+  large.V.conservativeResize(m_v + 3, 3);
+  large.V.row(m_v) << 10, 10, 10;
+  large.V.row(m_v + 1) << 10.0001, 10, 10;
+  large.V.row(m_v + 2) << 10, 10.0001, 10.00005;
+  large.F.conservativeResize(m_f + 1, 3);
+  large.F.row(m_f) << static_cast<std::int32_t>(m_v), static_cast<std::int32_t>(m_v + 1), static_cast<std::int32_t>(m_v + 2);
+  Points3 Q = dense_scan(large, 35, 800, 5.0);
+  for (Eigen::Index i = 0; i < 300; ++i) {
+    Q.row(i) = Eigen::RowVector3d(10, 10, 10) + rng.uniform(0, 1e-3 * (1 + i % 7) * (i % 11)) *
+                                                    Eigen::RowVector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+  }
+  expect_matches_brute_force(large, Q, "large and tiny");
+}
+
 TEST(SurfaceIndex, BadInputIsInvalidInput) {
   const TriMesh mesh = sim::make_icosphere(1, 1);
   const SurfaceIndex index(mesh);

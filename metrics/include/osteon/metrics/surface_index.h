@@ -2,13 +2,14 @@
 // mesh, prepared once and queried many times (point-to-surface error, mesh-to-mesh deviation,
 // landmark projection).
 //
-// Design (docs/metrics.md, "Point-to-surface distance"): an Embree 3 BVH over a recentred float
-// copy of the mesh only culls candidate triangles; every distance, closest point and barycentric
-// coordinate is computed in double from the recentred double vertices, so results equal a
-// double-precision brute force over all triangles (to about 1e-12 of the mesh size). Queries
-// near the surface are grouped in small cubes and answered from one collected triangle list
-// per cube when a distance certificate proves the list complete; the others search the BVH.
-// Embree and TBB stay inside src/surface_index.cpp.
+// Design (docs/metrics.md, "Point-to-surface distance"): a sparse grid of cubes lists, per cube,
+// the triangles near it; queries near the surface are answered from their cube's list when a
+// distance certificate proves the list complete, or from the lists of the few cubes their
+// candidate ball overlaps; far queries search an Embree 3 BVH over the occupied cubes. These
+// only cull candidate triangles: every distance, closest point and barycentric coordinate is
+// computed in double from the recentred double vertices, so results equal a double-precision
+// brute force over all triangles (to about 1e-12 of the mesh size). Embree and TBB stay inside
+// src/surface_index.cpp.
 #pragma once
 
 #include "osteon/core/mesh.h"
@@ -82,8 +83,8 @@ struct ClosestQueryOptions {
 /// Thread-safe: closest() may be called concurrently; it runs in parallel itself (TBB, honouring
 /// tbb::global_control / the current arena) and its results are bit-identical for any thread
 /// count, chunking or query order, because each answer is the exact lexicographic minimum of
-/// (squared distance, face index) over all triangles: the BVH only skips triangles that provably
-/// cannot be closer.
+/// (squared distance, face index) over all triangles: the grid and the BVH only skip triangles
+/// that provably cannot be closer.
 ///
 /// Degenerate triangles (zero area, or a repeated vertex index) are valid input: they are
 /// treated as segments or points. Vertices not used by any face are ignored.
@@ -93,7 +94,7 @@ struct ClosestQueryOptions {
 /// inside float range; validation enforces |coordinate| < 1e15 mm.
 class SurfaceIndex {
  public:
-  /// Copies what it needs (the mesh may be destroyed afterwards) and builds the BVH.
+  /// Copies what it needs (the mesh may be destroyed afterwards) and builds the grid and BVH.
   /// Throws InvalidInput if the mesh fails osteon::validate, has no faces, or has coordinates
   /// beyond 1e15 mm; DependencyError if Embree fails.
   explicit SurfaceIndex(const TriMesh& mesh);
