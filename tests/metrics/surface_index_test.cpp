@@ -8,6 +8,7 @@
 #include "osteon/core/rng.h"
 #include "osteon/core/topology.h"
 #include "osteon/sim/analytic_shapes.h"
+#include "sampled_meshes.h"
 #include "test_paths.h"
 
 #include <gtest/gtest.h>
@@ -731,22 +732,13 @@ TriMesh plane_patch(int nx, int ny, double step, double z, double x0 = 0) {
   return mesh;
 }
 
-TriMesh merged(const TriMesh& a, const TriMesh& b) {
-  TriMesh m;
-  m.V.resize(a.V.rows() + b.V.rows(), 3);
-  m.V << a.V, b.V;
-  m.F.resize(a.F.rows() + b.F.rows(), 3);
-  m.F << a.F, (b.F.array() + static_cast<std::int32_t>(a.V.rows())).matrix();
-  return m;
-}
-
 TEST(SurfaceIndex, GridCertificateEdgesAndNeighbourCubes) {
   // Two planes 1.5 mm apart, the upper one covering only half of the lower (mean edge ~0.3 mm,
   // cubes ~1 mm): queries at every height between and around them, on a lattice finer than
   // the cubes with points exactly on and just beside multiples of the step (cube faces lie at
   // such offsets from the box corner) and at distances on both sides of the certificate's
   // margin, so that the closest triangle often lies only in a neighbouring cube.
-  const TriMesh mesh = merged(plane_patch(21, 21, 0.25, 0), plane_patch(11, 21, 0.25, 1.5, 0.1));
+  const TriMesh mesh = test::concatenate(plane_patch(21, 21, 0.25, 0), plane_patch(11, 21, 0.25, 1.5, 0.1));
   std::vector<Vec3> points;
   Rng rng(31);
   for (int i = 0; i < 1500; ++i) {
