@@ -82,9 +82,10 @@ void* LazyModule::entry() const {
   return entry_;
 }
 
-std::string LazyModule::mismatch_message(const std::string& problem) const {
-  return loaded_path_ + " (needed for " + needed_for_ + ") does not belong to this build of osteon: " + problem +
-         " (rebuild osteon)";
+void LazyModule::throw_mismatch(std::uint32_t abi, std::uint32_t expected_abi) const {
+  throw DependencyError(loaded_path_ + " (needed for " + needed_for_ + ") does not belong to this build of osteon: " +
+                        "its table is version " + std::to_string(abi) + ", expected " + std::to_string(expected_abi) +
+                        " (rebuild osteon)");
 }
 
 }  // namespace osteon

@@ -43,12 +43,7 @@ constexpr std::uint64_t kLzfMaxExpansion = 100;            // LZF expands at mos
 const PcdModuleApi& pcd_module() {
   static const LazyModule module("osteon_core_pcd.so", OSTEON_CORE_PCD_MODULE, "osteon_core_pcd_api",
                                  "reading and writing PCD files");
-  const auto api = reinterpret_cast<const PcdModuleApi* (*)()>(module.entry())();
-  if (api->abi != kPcdModuleAbi || api->table_size != sizeof(PcdModuleApi)) {
-    throw DependencyError(module.mismatch_message("its PCD table is version " + std::to_string(api->abi) +
-                                                  ", expected " + std::to_string(kPcdModuleAbi)));
-  }
-  return *api;
+  return module.table<PcdModuleApi>(kPcdModuleAbi);
 }
 
 struct Field {

@@ -357,6 +357,14 @@ struct Grid {
   std::array<std::int64_t, 3> coords(std::int64_t i) const {
     return {i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])};
   }
+  // Cube c's lower bound along axis k and its centre, recentred [mm].
+  double lower(const std::array<std::int64_t, 3>& c, std::size_t k) const {
+    return origin[static_cast<Eigen::Index>(k)] + static_cast<double>(c[k]) * cell_mm;
+  }
+  Vec3 centre(const std::array<std::int64_t, 3>& c) const {
+    return origin + cell_mm * Vec3(static_cast<double>(c[0]) + 0.5, static_cast<double>(c[1]) + 0.5,
+                                   static_cast<double>(c[2]) + 0.5);
+  }
   // The slot of an occupied cube, -1 for an empty one or one outside the grid.
   std::int64_t slot(const std::array<std::int64_t, 3>& c) const {
     for (std::size_t k = 0; k < 3; ++k) {
@@ -577,8 +585,7 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
             for (std::int64_t x = a[0]; x <= b[0]; ++x) {
               bool core = core_y && x >= ca[0] && x <= cb[0];
               if (planar) {
-                const Vec3 centre = grid.origin + cell * Vec3(static_cast<double>(x) + 0.5, static_cast<double>(y) + 0.5,
-                                                              static_cast<double>(z) + 0.5);
+                const Vec3 centre = grid.centre({x, y, z});
                 const double offset = std::abs(n.dot(centre - p0));
                 if (offset > reach_grow + tol) continue;
                 core = core && offset <= reach_core + tol;
@@ -721,10 +728,7 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
       Vec3 box_lo = Vec3::Constant(std::numeric_limits<double>::infinity()), box_hi = -box_lo;
       Vec3 flo, fhi;
       const std::array<std::int64_t, 3> c = grid.coords(grid.cube[s]);
-      Vec3 centre;
-      for (std::size_t k = 0; k < 3; ++k) {
-        centre[static_cast<Eigen::Index>(k)] = grid.origin[static_cast<Eigen::Index>(k)] + (static_cast<double>(c[k]) + 0.5) * grid.cell_mm;
-      }
+      const Vec3 centre = grid.centre(c);
       double nearest_sq = std::numeric_limits<double>::infinity();
       Grid::Slab& slab = grid.slab[s];
       Vec3 normal = Vec3::Zero();  // area-weighted, oriented by the first face
@@ -764,7 +768,7 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
       std::array<float, 6>& box = grid.box[s];
       for (std::size_t k = 0; k < 3; ++k) {
         const auto i = static_cast<Eigen::Index>(k);
-        const double a = grid.origin[i] + static_cast<double>(c[k]) * grid.cell_mm;
+        const double a = grid.lower(c, k);
         // (A cube with margin references only has no core: an empty box, never proposed.)
         box[k] = float_down(std::max(box_lo[i], a - grid.bin_slack_mm));
         box[k + 3] = float_up(std::min(box_hi[i], a + grid.cell_mm + grid.bin_slack_mm));
@@ -1573,6 +1577,12 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
       // Pass 1, the certificate (see Grid): each query in an occupied cube C is minimised
       // exactly over C's list; the answer is final when d <= delta + (distance to C's boundary).
       std::size_t n = 0;
+      auto leave_open = [&](std::size_t j, const Best& b) {  // for pass 2, with b its best so far
+        cell_best[n] = b;
+        row[n] = row_all[j];
+        q[n] = q_all[j];
+        pending[n++] = j;
+      };
       {
         std::int64_t cached = -1;
         for (std::size_t j = 0; j < n_all; ++j) {
@@ -1581,10 +1591,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
           for (std::size_t k = 0; k < 3; ++k) c[k] = grid.axis_cell(p[static_cast<Eigen::Index>(k)], k);
           const std::int64_t slot = grid.slot(c);
           if (slot < 0) {  // outside the grid, or no triangle near this cube
-            cell_best[n] = Best{};
-            row[n] = row_all[j];
-            q[n] = p;
-            pending[n++] = j;
+            leave_open(j, Best{});
             continue;
           }
           if (slot != cached) {
@@ -1599,17 +1606,14 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
           double room = std::numeric_limits<double>::infinity();
           for (std::size_t k = 0; k < 3; ++k) {
             const auto i = static_cast<Eigen::Index>(k);
-            const double a = grid.origin[i] + static_cast<double>(c[k]) * grid.cell_mm;
+            const double a = grid.lower(c, k);
             room = std::min({room, p[i] - a, a + grid.cell_mm - p[i]});
           }
           const double slack = 1e-9 * (p.norm() + m.mesh_radius_mm + grid.cell_mm);
           if (std::sqrt(b.dist_sq) + slack <= grid.delta_mm + room) {
             best_all[j] = b;
           } else {
-            cell_best[n] = b;
-            row[n] = row_all[j];
-            q[n] = p;
-            pending[n++] = j;
+            leave_open(j, b);
           }
         }
       }

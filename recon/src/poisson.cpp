@@ -71,12 +71,7 @@ std::mutex& engine_mutex() {
 const detail::Open3dModuleApi& open3d_module() {
   static const LazyModule module("osteon_recon_open3d.so", OSTEON_RECON_OPEN3D_MODULE, "osteon_recon_open3d_api",
                                  "Poisson reconstruction (Open3D)");
-  const auto api = reinterpret_cast<const detail::Open3dModuleApi* (*)()>(module.entry())();
-  if (api->abi != detail::kOpen3dModuleAbi || api->table_size != sizeof(detail::Open3dModuleApi)) {
-    throw DependencyError(module.mismatch_message("its table is version " + std::to_string(api->abi) +
-                                                  ", expected " + std::to_string(detail::kOpen3dModuleAbi)));
-  }
-  return *api;
+  return module.table<detail::Open3dModuleApi>(detail::kOpen3dModuleAbi);
 }
 
 // glibc's malloc maps every block above its mmap threshold (128 KiB at first) afresh, unmaps it

@@ -18,12 +18,7 @@ namespace {
 const PclModuleApi& pcl_module() {
   static const LazyModule module("osteon_recon_pcl.so", OSTEON_RECON_PCL_MODULE, "osteon_recon_pcl_api",
                                  "FPFH features and RANSAC planes (PCL)");
-  const auto api = reinterpret_cast<const PclModuleApi* (*)()>(module.entry())();
-  if (api->abi != kPclModuleAbi || api->table_size != sizeof(PclModuleApi)) {
-    throw DependencyError(module.mismatch_message("its table is version " + std::to_string(api->abi) + ", expected " +
-                                                  std::to_string(kPclModuleAbi)));
-  }
-  return *api;
+  return module.table<PclModuleApi>(kPclModuleAbi);
 }
 
 }  // namespace

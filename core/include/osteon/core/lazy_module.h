@@ -8,6 +8,7 @@
 // that owns it on first use (docs/core.md "Modules loaded on first use").
 #pragma once
 
+#include <cstdint>
 #include <mutex>
 #include <string>
 
@@ -30,15 +31,23 @@ class LazyModule {
   /// dlerror()'s reason when the module cannot be loaded (the same error on every call).
   void* entry() const;
 
+  /// The module's table of functions: the entry point called as `const Api* ()`, checked against
+  /// this build (Api's first members: std::uint32_t abi, table_size). Throws DependencyError for
+  /// a module that cannot be loaded or whose table is another version (a stale file from
+  /// another build).
+  template <typename Api>
+  const Api& table(std::uint32_t expected_abi) const {
+    const Api* api = reinterpret_cast<const Api* (*)()>(entry())();
+    if (api->abi != expected_abi || api->table_size != sizeof(Api)) throw_mismatch(api->abi, expected_abi);
+    return *api;
+  }
+
   /// The file that was loaded (after a successful entry()).
   const std::string& loaded_path() const { return loaded_path_; }
 
-  /// The DependencyError message for a module whose table does not match this build (a stale
-  /// file from another build), for the caller's version check.
-  std::string mismatch_message(const std::string& problem) const;
-
  private:
   void load() const;
+  [[noreturn]] void throw_mismatch(std::uint32_t abi, std::uint32_t expected_abi) const;
 
   std::string file_name_, built_path_, entry_symbol_, needed_for_;
   mutable std::once_flag once_;
