@@ -21,6 +21,7 @@
 #include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
 #include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include <Eigen/Geometry>
 
@@ -726,21 +727,29 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
     for (std::size_t s = r.begin(); s < r.end(); ++s) {
       const auto begin = grid.ref.begin() + grid.offset[s], mid = grid.ref.begin() + grid.core_end[s];
       Vec3 box_lo = Vec3::Constant(std::numeric_limits<double>::infinity()), box_hi = -box_lo;
-      Vec3 flo, fhi;
       const std::array<std::int64_t, 3> c = grid.coords(grid.cube[s]);
       const Vec3 centre = grid.centre(c);
       double nearest_sq = std::numeric_limits<double>::infinity();
       Grid::Slab& slab = grid.slab[s];
-      Vec3 normal = Vec3::Zero();  // area-weighted, oriented by the first face
-      for (auto it = begin; it != mid; ++it) {
-        const Vec3 a = g.V.row(g.F(*it, 0)), b = g.V.row(g.F(*it, 1)), c3 = g.V.row(g.F(*it, 2));
-        const Vec3 n = (b - a).cross(c3 - a);
-        normal += normal.dot(n) < 0 ? -n : n;
-      }
       if (begin != mid) {  // a true mesh point near the cube (the far search's upper bound)
         const TriangleHit hit = closest_on_triangle(centre, load_triangle(g.V, g.F, g.kind, *begin));
         nearest_sq = hit.dist_sq;
         grid.near_vertex[s] = hit.point;
+      }
+      // One pass for the normal, the box and the nearest vertex, one more for the slab.
+      Vec3 normal = Vec3::Zero();  // area-weighted, oriented by the first face
+      for (auto it = begin; it != mid; ++it) {
+        const std::array<Vec3, 3> v{Vec3(g.V.row(g.F(*it, 0))), Vec3(g.V.row(g.F(*it, 1))), Vec3(g.V.row(g.F(*it, 2)))};
+        const Vec3 n = (v[1] - v[0]).cross(v[2] - v[0]);
+        normal += normal.dot(n) < 0 ? -n : n;
+        for (const Vec3& x : v) {
+          box_lo = box_lo.cwiseMin(x);
+          box_hi = box_hi.cwiseMax(x);
+          if ((x - centre).squaredNorm() < nearest_sq) {
+            nearest_sq = (x - centre).squaredNorm();
+            grid.near_vertex[s] = x;
+          }
+        }
       }
       const double norm = normal.norm();
       slab.n = norm > 0 ? Vec3(normal / norm) : Vec3::Zero();
@@ -751,18 +760,6 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
           const double h = slab.n.dot(Vec3(g.V.row(g.F(*it, k))));
           slab.lo = std::min(slab.lo, h);
           slab.hi = std::max(slab.hi, h);
-        }
-      }
-      for (auto it = begin; it != mid; ++it) {
-        face_box(*it, flo, fhi);
-        box_lo = box_lo.cwiseMin(flo);
-        box_hi = box_hi.cwiseMax(fhi);
-        for (int k = 0; k < 3; ++k) {
-          const Vec3 v = g.V.row(g.F(*it, k));
-          if ((v - centre).squaredNorm() < nearest_sq) {
-            nearest_sq = (v - centre).squaredNorm();
-            grid.near_vertex[s] = v;
-          }
         }
       }
       std::array<float, 6>& box = grid.box[s];
@@ -1306,10 +1303,9 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
   // first use in that order. Meshes come in any order (Loop subdivision scatters the children
   // of a face over the whole array); in spatial order the triangles a query looks at, and
   // their vertices, sit together in memory, which makes the exact double tests (the main cost
-  // of a query) cache hits. Corner order inside each face is kept, so barycentric weights and
-  // features refer to the input's F(f, :); ties compare input face indices.
-  // All in parallel: the first-use numbering is the rank of each vertex's first position
-  // 3i + k in the sorted faces (an atomic minimum), counted by a blocked prefix sum.
+  // of a query) cache hits. Unreferenced vertices are left out. Corner order inside each face
+  // is kept, so barycentric weights and features refer to the input's F(f, :); ties compare
+  // input face indices.
   {
     const MortonKeys morton(n_f, lo, hi);
     std::vector<std::uint64_t> keys;
@@ -1326,59 +1322,31 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
     resize_prepared(m.geom.original_face, static_cast<std::size_t>(n_f));
     m.F.resize(n_f, 3);
     prepare_for_writing(m.F.data(), static_cast<std::size_t>(3 * n_f) * sizeof(std::int32_t));
-    const auto n_in = static_cast<std::size_t>(mesh.n_vertices());
-    constexpr std::uint64_t kNever = std::numeric_limits<std::uint64_t>::max();
-    std::vector<std::uint64_t> first;
-    first.reserve(n_in);
-    prepare_for_writing(first.data(), n_in * sizeof(std::uint64_t));
-    first.assign(n_in, kNever);
     // m.F first holds the input's vertex indices, in internal face order.
     tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_f, 8192), [&](const tbb::blocked_range<Eigen::Index>& r) {
       for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
         const auto f = static_cast<Eigen::Index>(morton.index(keys[static_cast<std::size_t>(i)]));
         m.geom.original_face[static_cast<std::size_t>(i)] = static_cast<std::int32_t>(f);
-        for (int k = 0; k < 3; ++k) {
-          const std::int32_t v = mesh.F(f, k);
-          m.F(i, k) = v;
-          const auto position = static_cast<std::uint64_t>(3 * i + k);
-          std::uint64_t seen = __atomic_load_n(&first[static_cast<std::size_t>(v)], __ATOMIC_RELAXED);
-          while (position < seen && !__atomic_compare_exchange_n(&first[static_cast<std::size_t>(v)], &seen, position,
-                                                                  true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {
-          }
-        }
+        for (int k = 0; k < 3; ++k) m.F(i, k) = mesh.F(f, k);
       }
     });
-    // New vertex id = number of first positions before this one, per block of positions.
-    const std::int32_t* const corner = m.F.data();  // row-major: corner p = 3i + k
+    // First use, in one serial pass over the corners: consecutive faces share most vertices,
+    // so it touches a few cache lines at a time; it measured cheaper than the parallel scheme
+    // it replaced (an atomic minimum per corner, then blocked prefix counts).
+    const auto n_in = static_cast<std::size_t>(mesh.n_vertices());
+    std::vector<std::int32_t> old_of_new, new_of_old(n_in, -1);
+    old_of_new.reserve(n_in);
+    std::int32_t* const corner = m.F.data();  // row-major: corner p = 3i + k
     const auto n_corners = static_cast<std::size_t>(3 * n_f);
-    constexpr std::size_t kBlock = std::size_t{1} << 16;
-    const std::size_t n_blocks = (n_corners + kBlock - 1) / kBlock;
-    std::vector<std::int32_t> block_start(n_blocks + 1, 0);
-    tbb::parallel_for(std::size_t{0}, n_blocks, [&](std::size_t b) {
-      std::int32_t count = 0;
-      for (std::size_t p = b * kBlock; p < std::min(n_corners, (b + 1) * kBlock); ++p) {
-        count += first[static_cast<std::size_t>(corner[p])] == p;
+    for (std::size_t p = 0; p < n_corners; ++p) {
+      std::int32_t& id = new_of_old[static_cast<std::size_t>(corner[p])];
+      if (id < 0) {
+        id = static_cast<std::int32_t>(old_of_new.size());
+        old_of_new.push_back(corner[p]);
       }
-      block_start[b + 1] = count;
-    });
-    for (std::size_t b = 0; b < n_blocks; ++b) block_start[b + 1] += block_start[b];
-    std::vector<std::int32_t> old_of_new, new_of_old;
-    resize_prepared(old_of_new, static_cast<std::size_t>(block_start[n_blocks]));
-    resize_prepared(new_of_old, n_in);
-    tbb::parallel_for(std::size_t{0}, n_blocks, [&](std::size_t b) {
-      std::int32_t id = block_start[b];
-      for (std::size_t p = b * kBlock; p < std::min(n_corners, (b + 1) * kBlock); ++p) {
-        const std::int32_t v = corner[p];
-        if (first[static_cast<std::size_t>(v)] != p) continue;
-        old_of_new[static_cast<std::size_t>(id)] = v;
-        new_of_old[static_cast<std::size_t>(v)] = id++;
-      }
-    });
-    std::int32_t* const renumbered = m.F.data();
+    }
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_corners, 65536), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t p = r.begin(); p < r.end(); ++p) {
-        renumbered[p] = new_of_old[static_cast<std::size_t>(renumbered[p])];
-      }
+      for (std::size_t p = r.begin(); p < r.end(); ++p) corner[p] = new_of_old[static_cast<std::size_t>(corner[p])];
     });
     m.face_keys = std::move(keys);  // internal face i has key face_keys[i]
     m.V.resize(static_cast<Eigen::Index>(old_of_new.size()), 3);
@@ -1423,6 +1391,11 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
   // A seed farther than 1.5 mean edges is probably a jump of the query curve (see closest()).
   m.jump_mm = 1.5 * mean_edge_mm;
 
+  // The edge analysis (signs, closedness, the adjacency descend() walks) needs only F, V and
+  // kind, which are final here: it runs beside the grid and the BVH, whose passes it fills the
+  // gaps of (its vertex lists are built serially, see prepare_signs). Every query needs it.
+  tbb::task_group edge_analysis;
+  edge_analysis.run([&m] { std::call_once(m.sign_once, [&m] { m.prepare_signs(); }); });
   build_grid(m.geom, lo - m.centre_mm, hi - m.centre_mm, mean_edge_mm, m.mesh_radius_mm);
 
   // Embree's BVH over the occupied cubes, one user primitive each, boxed by cube_bounds: it
@@ -1440,6 +1413,7 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
   m.throw_if_failed("attaching the geometry");
   rtcCommitScene(m.scene.get());
   m.throw_if_failed("building the BVH");
+  edge_analysis.wait();
 }
 
 SurfaceIndex::~SurfaceIndex() = default;
