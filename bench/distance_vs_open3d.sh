@@ -163,8 +163,8 @@ echo "command: $0 $*   (REPEATS=$repeats, SIZES=\"$sizes\")"
 printf '%-34s %12s %12s %8s\n' "" "osteon" "Open3D 0.16" "ratio"
 ratio() { awk -v a="$1" -v b="$2" 'BEGIN {printf "%.1fx", b / a}'; }
 printf '%-34s %12.2f %12.2f\n' "load mesh + scan [s]" "${o_load[$main]}" "${o3_load[$main]}"
-printf '%-34s %12.2f %12s\n' "build BVH [s]" "${o_build[$main]}" "(in query)"
-printf '%-34s %12.2f %12s\n' "sign setup (edge analysis) [s]" "${o_sign[$main]}" "-"
+printf '%-34s %12.2f %12s\n' "build index + edge analysis [s]" "${o_build[$main]}" "(in query)"
+printf '%-34s %12.2f %12s\n' "sign setup (if not in build) [s]" "${o_sign[$main]}" "-"
 printf '%-34s %12.2f %12.2f %8s\n' "query [s] (Open3D: build + query)" "${o_query[$main]}" "${o3_query[$main]}" \
   "$(ratio "$(awk -v a="${o_query[$main]}" -v b="${o_build[$main]}" 'BEGIN {print a + b}')" "${o3_query[$main]}")"
 printf '%-34s %12.2f %12.2f\n' "statistics [s]" "${o_stats[$main]}" "${o3_stats[$main]}"

@@ -33,6 +33,7 @@
 #include <functional>
 #include <limits>
 #include <mutex>
+#include <numeric>
 #include <optional>
 #include <string>
 #include <utility>
@@ -1365,28 +1366,31 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
       },
       [](double a, double b) { return std::max(a, b); });
 
-  m.kind.resize(static_cast<std::size_t>(m.F.rows()));
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, m.F.rows(), 8192), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    for (Eigen::Index f = r.begin(); f < r.end(); ++f) m.kind[static_cast<std::size_t>(f)] = classify_face(m.V, m.F, f);
-  });
-  m.n_degenerate = std::count_if(m.kind.begin(), m.kind.end(), [](std::uint8_t k) { return k != kRegular; });
-  // Mean edge length, in fixed blocks summed in order, so that it does not depend on the thread
-  // count (results never depend on it; timings would).
+  // Face kinds and the mean edge length in one pass, in fixed blocks summed in order, so that
+  // the mean does not depend on the thread count (results never depend on it; timings would).
+  m.kind.resize(static_cast<std::size_t>(n_f));
   double mean_edge_mm = 0;
   {
     constexpr Eigen::Index kBlock = 65536;
     const Eigen::Index n_blocks = (n_f + kBlock - 1) / kBlock;
     std::vector<double> partial(static_cast<std::size_t>(n_blocks), 0.0);
+    std::vector<std::int64_t> degenerate(static_cast<std::size_t>(n_blocks), 0);
     tbb::parallel_for(Eigen::Index{0}, n_blocks, [&](Eigen::Index b) {
       double sum = 0;
+      std::int64_t n_degenerate = 0;
       for (Eigen::Index f = b * kBlock; f < std::min(n_f, (b + 1) * kBlock); ++f) {
+        const std::uint8_t kind = classify_face(m.V, m.F, f);
+        m.kind[static_cast<std::size_t>(f)] = kind;
+        n_degenerate += kind != kRegular;
         for (int k = 0; k < 3; ++k) sum += (m.V.row(m.F(f, k)) - m.V.row(m.F(f, (k + 1) % 3))).norm();
       }
       partial[static_cast<std::size_t>(b)] = sum;
+      degenerate[static_cast<std::size_t>(b)] = n_degenerate;
     });
     double edge_sum_mm = 0;
     for (const double p : partial) edge_sum_mm += p;
     mean_edge_mm = edge_sum_mm / static_cast<double>(3 * n_f);
+    m.n_degenerate = std::accumulate(degenerate.begin(), degenerate.end(), std::int64_t{0});
   }
   // A seed farther than 1.5 mean edges is probably a jump of the query curve (see closest()).
   m.jump_mm = 1.5 * mean_edge_mm;

@@ -43,7 +43,7 @@ struct PointToSurfaceOptions {
 /// Wall-clock time of each phase [s].
 struct PointToSurfaceTimings {
   double index_build_s = 0;  ///< SurfaceIndex construction (0 when an index was passed in)
-  double sign_setup_s = 0;   ///< edge analysis for closedness and pseudo-normals
+  double sign_setup_s = 0;   ///< edge analysis for closedness and pseudo-normals, if the index had not done it (it does it while it builds)
   double query_s = 0;        ///< closest-point queries
   double statistics_s = 0;   ///< selection and distance_statistics
 };
