@@ -73,6 +73,14 @@ Eigen::Isometry3d read_rigid_transform(const std::string& spec, const std::strin
 /// Prints a diagnostic as "osteon: warning: ..." on stderr (the CLI is the only place that prints).
 void print_warning(const std::string& message);
 
+/// For the rest of this process, memory freed by osteon stays with the process and serves later
+/// allocations, instead of going back to the system and being faulted in afresh (glibc maps each
+/// block above 32 MiB on its own and unmaps it when freed). On the virtual machines this project
+/// runs on, fresh memory costs 0.2-3 s per GiB to fault in (osteon/core/memory.h), and a
+/// 6.7M-point distance job frees and re-allocates about 0.5 GiB between its phases. For
+/// commands that end with the job; peak memory is unchanged.
+void keep_freed_memory();
+
 /// CPU time of the whole process, all threads [s]: on a shared machine wall time says how long a
 /// user waited, CPU time how much work was done.
 double process_cpu_s();

@@ -9,8 +9,10 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <sstream>
 
+#include <malloc.h>
 #include <sys/resource.h>
 
 namespace osteon::cli {
@@ -98,6 +100,13 @@ Eigen::Isometry3d read_rigid_transform(const std::string& spec, const std::strin
 }
 
 void print_warning(const std::string& message) { std::cerr << "osteon: warning: " << message << '\n'; }
+
+void keep_freed_memory() {
+  // Every block from the main heap (brk), which is never trimmed below 2 GiB of free top.
+  // Threads' own arenas still map blocks larger than their 64 MiB heaps (glibc's fallback).
+  mallopt(M_MMAP_MAX, 0);
+  mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
+}
 
 double process_cpu_s() {
   rusage usage{};

@@ -217,6 +217,7 @@ nlohmann::ordered_json reverse_json(const ReverseDirection& rev, const metrics::
 
 void run_distance(const DistanceCommand& c) {
   const auto start = Clock::now();
+  keep_freed_memory();
   std::optional<tbb::global_control> thread_limit;
   if (c.threads < 0) throw InvalidInput("--threads must be >= 0 (0: all cores), got " + std::to_string(c.threads));
   if (c.threads > 0) {
