@@ -5,10 +5,15 @@
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
+#include <functional>
 #include <limits>
+#include <optional>
 #include <utility>
 #include <vector>
 
@@ -263,6 +268,204 @@ TEST(Summarize, NegativeZeroAndUnitWeights) {
   EXPECT_EQ(std::signbit(a.min), std::signbit(b.min));
   EXPECT_EQ(a.median, b.median);
   EXPECT_EQ(a.p25, b.p25);
+}
+
+// ---- Radix select against the full-sort definition --------------------------------------------
+//
+// Unit weights (none, or 0/1) take the radix-select path; these tests hold it to a direct reading
+// of the definition on a sorted copy, to the bit, so that a wrong bucket, rank or bound fails.
+
+// The Hazen quantile of an ascending sample with positions (k + 0.5)/m, in the same arithmetic.
+double reference_quantile(const std::vector<double>& sorted, double p) {
+  const std::size_t m = sorted.size();
+  if (m == 0) return 0;
+  const auto position = [m](std::size_t k) { return (static_cast<double>(k + 1) - 0.5) / static_cast<double>(m); };
+  if (p <= position(0)) return sorted.front();
+  if (p >= position(m - 1)) return sorted.back();
+  std::size_t k = 1;
+  while (!(p < position(k))) ++k;  // linear: independent of the binary search under test
+  const double t = (p - position(k - 1)) / (position(k) - position(k - 1));
+  return sorted[k - 1] + t * (sorted[k] - sorted[k - 1]);
+}
+
+std::vector<double> included_sorted(const Eigen::VectorXd& x, const Eigen::VectorXd* mask) {
+  std::vector<double> out;
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    if (!mask || (*mask)[i] > 0) out.push_back(x[i]);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Probabilities at, just below and just above every end and a few interior positions, plus
+// 0, 1 and the summary's.
+std::vector<double> edge_probabilities(std::size_t m) {
+  std::vector<double> ps = {0.0, 1.0, 0.05, 0.25, 0.5, 0.75, 0.9, 0.95, 0.99, 1e-300, 1 - 1e-16};
+  if (m == 0) return ps;
+  const double n = static_cast<double>(m);
+  for (const std::size_t k : {std::size_t{0}, std::size_t{1}, m / 3, m / 2, m - 2, m - 1}) {
+    if (k >= m) continue;
+    const double position = (static_cast<double>(k + 1) - 0.5) / n;
+    for (const double p : {position, std::nextafter(position, 0.0), std::nextafter(position, 1.0)}) {
+      if (p >= 0 && p <= 1) ps.push_back(p);
+    }
+  }
+  return ps;
+}
+
+template <typename Body>
+void on_threads(const Body& body) {
+  // global_control lets an arena have more threads than this machine has cores.
+  tbb::global_control control(tbb::global_control::max_allowed_parallelism, 3);
+  for (const int threads : {1, 2, 3}) {
+    tbb::task_arena arena(threads);
+    arena.execute([&] { body(threads); });
+  }
+}
+
+// Samples that stress the buckets: ties on a coarse grid, many zeros, negative values, a key
+// range spanning all magnitudes, a range of a few ulps (deep levels), one narrow cluster with
+// far outliers (one huge bucket), all equal.
+std::vector<Eigen::VectorXd> select_samples() {
+  std::vector<Eigen::VectorXd> out;
+  const auto make = [&](Eigen::Index n, std::uint64_t seed, const std::function<double(Rng&, Eigen::Index)>& f) {
+    Eigen::VectorXd x(n);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      Rng rng = rng_for(seed, static_cast<std::uint64_t>(i));
+      x[i] = f(rng, i);
+    }
+    out.push_back(x);
+  };
+  for (const Eigen::Index n : {0, 1, 2, 3, 7, 1024, 1025, 4099, 300001}) {
+    make(n, 31, [](Rng& r, Eigen::Index) { return std::round(r.normal() * 20) / 8; });  // ties, +0
+    make(n, 32, [](Rng& r, Eigen::Index i) { return i % 3 == 0 ? 0.0 : std::abs(r.normal()) * 0.03; });
+  }
+  make(200000, 33, [](Rng& r, Eigen::Index) {
+    const double u = r.uniform(-300, 300);
+    return (r.uniform01() < 0.5 ? -1 : 1) * std::pow(10.0, u);  // 1e-300 .. 1e300, both signs
+  });
+  make(200000, 34, [](Rng& r, Eigen::Index) {
+    return std::nextafter(1.0, 2.0) + static_cast<double>(r.next_u64() % 64) * 0x1p-52;  // 64 adjacent doubles
+  });
+  make(200000, 35, [](Rng& r, Eigen::Index i) {
+    if (i == 17) return 0.0;
+    if (i == 99) return 1e300;
+    return 1.0 + r.uniform01() * 1e-9;  // one narrow cluster between two far outliers
+  });
+  make(100000, 36, [](Rng&, Eigen::Index) { return 0.125; });
+  make(70000, 37, [](Rng& r, Eigen::Index) { return std::numeric_limits<double>::denorm_min() * (r.next_u64() % 5); });
+  return out;
+}
+
+TEST(Quantile, RadixSelectEqualsFullSortOnHardSamples) {
+  for (const Eigen::VectorXd& x : select_samples()) {
+    const Eigen::Index n = x.size();
+    Eigen::VectorXd mask(n);
+    for (Eigen::Index i = 0; i < n; ++i) mask[i] = (i * 7919) % 5 == 1 ? 0.0 : 1.0;
+    for (const Eigen::VectorXd* m : std::array<const Eigen::VectorXd*, 2>{nullptr, &mask}) {
+      const std::vector<double> sorted = included_sorted(x, m);
+      const std::vector<double> ps = edge_probabilities(sorted.size());
+      std::vector<double> want;
+      for (const double p : ps) want.push_back(reference_quantile(sorted, p));
+      on_threads([&](int threads) {
+        const std::vector<double> got = quantiles(x, ps, m);
+        for (std::size_t j = 0; j < ps.size(); ++j) {
+          // EXPECT_EQ, not near: bits. (Equal bits compare equal; none of these are NaN.)
+          EXPECT_EQ(got[j], want[j]) << "n " << n << " mask " << (m != nullptr) << " p " << ps[j] << " threads "
+                                     << threads;
+        }
+        if (!sorted.empty()) {
+          const ValueSummary s = summarize(x, m);
+          EXPECT_EQ(s.min, sorted.front());
+          EXPECT_EQ(s.max, sorted.back());
+          EXPECT_EQ(s.median, reference_quantile(sorted, 0.5));
+          EXPECT_EQ(s.p99, reference_quantile(sorted, 0.99));
+          EXPECT_EQ(s.count, static_cast<std::int64_t>(sorted.size()));
+        } else {
+          EXPECT_EQ(summarize(x, m).count, 0);
+        }
+      });
+    }
+  }
+}
+
+TEST(Quantile, RadixSelectEqualsWeightedPathAndSignedZeroes) {
+  // The general path (weights of 2: positions (2k + 1)/(2m), the same numbers) sorts pairs.
+  for (const Eigen::VectorXd& x : select_samples()) {
+    if (x.size() == 0) continue;
+    const Eigen::VectorXd twos = Eigen::VectorXd::Constant(x.size(), 2.0);
+    const std::vector<double> ps = edge_probabilities(static_cast<std::size_t>(x.size()));
+    EXPECT_EQ(quantiles(x, ps), quantiles(x, ps, &twos)) << x.size();
+  }
+  // -0 among the values sends the sample to the general path; +0 alone stays on the select path.
+  // Both give the same numbers (-0 == +0), and the select path's zeros are +0.
+  Eigen::VectorXd z(3000);
+  for (Eigen::Index i = 0; i < z.size(); ++i) z[i] = i % 4 == 0 ? -1.0 : (i % 4 == 1 ? 1.0 : 0.0);
+  const double median_plus = quantile(z, 0.5);
+  EXPECT_EQ(median_plus, 0.0);
+  EXPECT_FALSE(std::signbit(median_plus));
+  z[5] = -0.0;
+  EXPECT_EQ(quantile(z, 0.5), 0.0);
+}
+
+TEST(DistanceStatistics, SelectSharesAndHistogramEqualDirectCounts) {
+  // Shares and bin counts from the select's bounds against counting every value; bin edges and
+  // tolerances hit exactly (and one ulp either side), a histogram top below the maximum, many
+  // bins, a cut-off, on 1, 2 and 3 threads.
+  const Eigen::Index n = 250000;
+  Eigen::VectorXd d(n);
+  const double top = 0.6;
+  const int bins = 97;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Rng rng = rng_for(41, static_cast<std::uint64_t>(i));
+    d[i] = std::abs(rng.normal()) * 0.05;
+    if (i % 5 == 0) d[i] = std::round(d[i] * 1000) / 1000;  // ties
+    if (i % 13 == 0) {
+      const double edge = top * static_cast<double>(rng.next_u64() % (bins + 1)) / bins;
+      const int side = static_cast<int>(rng.next_u64() % 3);
+      d[i] = side == 0 ? edge : (side == 1 ? std::nextafter(edge, 0.0) : std::nextafter(edge, 1.0));
+      d[i] = std::max(d[i], 0.0);
+    }
+    if (i % 29 == 0) d[i] = 0;
+    if (i % 1001 == 0) d[i] = rng.uniform(0.5, 20);
+  }
+  d[3] = 0.025;
+  d[4] = std::nextafter(0.025, 1.0);
+  for (const bool cut : {false, true}) {
+    for (const std::optional<double> histogram_max : {std::optional<double>{}, std::optional<double>{top}}) {
+      DistanceStatisticsOptions options;
+      options.tolerances_mm = {0.01, 0.025, 0.05, 1e-12, 100, 0.6};
+      if (cut) options.max_distance_mm = 5.0;
+      options.histogram_bins = histogram_max ? bins : 40;
+      options.histogram_max_mm = histogram_max;
+      std::vector<double> kept;
+      for (Eigen::Index i = 0; i < n; ++i) {
+        if (!cut || d[i] <= 5.0) kept.push_back(d[i]);
+      }
+      const double W = static_cast<double>(kept.size());
+      const double h_top = histogram_max ? *histogram_max : *std::max_element(kept.begin(), kept.end());
+      std::vector<std::int64_t> counts(static_cast<std::size_t>(options.histogram_bins), 0);
+      for (const double x : kept) {
+        if (x > h_top) continue;
+        const auto b = static_cast<std::size_t>(std::floor(x / h_top * options.histogram_bins));
+        ++counts[std::min(b, counts.size() - 1)];
+      }
+      on_threads([&](int threads) {
+        const DistanceStatistics s = distance_statistics(d, nullptr, nullptr, options);
+        ASSERT_EQ(s.share_within.size(), options.tolerances_mm.size());
+        for (std::size_t j = 0; j < options.tolerances_mm.size(); ++j) {
+          const double t = options.tolerances_mm[j];
+          const auto within = std::count_if(kept.begin(), kept.end(), [t](double x) { return x <= t; });
+          EXPECT_EQ(s.share_within[j], static_cast<double>(within) / W) << t << " threads " << threads;
+        }
+        EXPECT_EQ(s.histogram.counts, counts) << "cut " << cut << " threads " << threads;
+        for (std::size_t b = 0; b < counts.size(); ++b) {
+          EXPECT_EQ(s.histogram.weight_fractions[b], static_cast<double>(counts[b]) / W);
+        }
+        EXPECT_EQ(s.summary.count, static_cast<std::int64_t>(kept.size()));
+      });
+    }
+  }
 }
 
 TEST(DistanceStatistics, RejectsNegativeDistancesAndBadOptions) {

@@ -32,7 +32,7 @@ struct ValueSummary {
 double quantile(const Eigen::Ref<const Eigen::VectorXd>& values, double p,
                 const Eigen::VectorXd* weights = nullptr);
 
-/// quantile() at every p of `ps`, from one sort.
+/// quantile() at every p of `ps`, from one sort (unit weights: one radix select).
 std::vector<double> quantiles(const Eigen::Ref<const Eigen::VectorXd>& values, const std::vector<double>& ps,
                               const Eigen::VectorXd* weights = nullptr);
 
