@@ -16,7 +16,9 @@
 #include "radix_sort.h"
 
 #include <embree3/rtcore.h>
+#include <immintrin.h>
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
@@ -29,6 +31,7 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <limits>
@@ -468,6 +471,94 @@ __attribute__((always_inline)) inline std::size_t plane_bounds_body(const double
   for (int k = 1; k < 8; ++k) best = smallest[k] < smallest[best] ? static_cast<std::size_t>(k) : best;
   return static_cast<std::size_t>(smallest_at[best]);
 }
+
+// Lane-wise square roots in place (GCC vectors have no operator for them), per instruction set;
+// by reference, as a vector argument of 64 bytes would change the ABI of the baseline build.
+// (Avx512::sqrt cannot be always_inline into the target-less template; it is inlined once the
+// template is, into plane_setup_avx512.)
+struct Avx512 {
+  __attribute__((target("avx512f"))) static void sqrt(Double8& x) {
+    // (The masked form: GCC's _mm512_sqrt_pd reads an undefined vector and warns about it.)
+    const auto v = reinterpret_cast<__m512d>(x);
+    x = reinterpret_cast<Double8>(_mm512_mask_sqrt_pd(v, static_cast<__mmask8>(0xFF), v));
+  }
+};
+struct Baseline {
+  __attribute__((always_inline)) static void sqrt(Double8& x) {
+    __m128d part[4];
+    std::memcpy(part, &x, sizeof x);
+    for (__m128d& v : part) v = _mm_sqrt_pd(v);
+    std::memcpy(&x, part, sizeof x);
+  }
+};
+
+// The four bounding planes (see above) of the triangles [0, n) (n a multiple of 8), eight at a
+// time, into kPlaneRows rows of `stride`. corner: nine rows of `stride`, the x, y, z of corners 0,
+// 1, 2 in the face's own order; regular: −1 for a kRegular triangle, 0 otherwise (and for the
+// padding). Triangles that are not regular, or not well shaped (kShapedSq), get zero planes.
+// The AVX-512 build may contract a * b + c into one fused multiply-add, and computes 1/√‖n‖²
+// and then products where the scalar code divided: both only remove or move single roundings,
+// so every computed value keeps the error bound of the argument at kShapedSq (a few ε of its
+// terms' magnitudes, ~1e-15 relative, against the 1e-12 granted there and kBoundRel = 1e-10):
+// a fused a * b + c is within ε|a b + c| + 0 of the exact value where the unfused one is within
+// ε(|a b| + |a b + c|), and x · (1/√s) within 2ε of x / √s. The bounds stay bounds, so the
+// set of triangles offered may differ between builds in near-ties only, and the answer (the
+// minimum over the offered ones, each tested exactly and identically) not at all.
+template <class Isa>
+__attribute__((always_inline)) inline void plane_setup_body(const double* corner, const std::int64_t* regular,
+                                                            std::size_t stride, std::size_t n, double* plane) {
+  const Double8 zero = {};
+  const Double8 one = zero + 1.0;
+  for (std::size_t t = 0; t < n; t += 8) {
+    Double8 c[9];
+    for (std::size_t k = 0; k < 9; ++k) std::memcpy(&c[k], corner + k * stride + t, sizeof c[k]);
+    Int8 ok;
+    std::memcpy(&ok, regular + t, sizeof ok);
+    // Edge k runs p_k -> p_k+1.
+    Double8 e[3][3];
+    for (std::size_t k = 0; k < 3; ++k) {
+      for (std::size_t i = 0; i < 3; ++i) e[k][i] = c[3 * ((k + 1) % 3) + i] - c[3 * k + i];
+    }
+    // n = (p1 - p0) × (p2 - p0), as in closest_on_triangle.
+    const Double8 f[3] = {c[6] - c[0], c[7] - c[1], c[8] - c[2]};
+    const Double8 nx = e[0][1] * f[2] - e[0][2] * f[1];
+    const Double8 ny = e[0][2] * f[0] - e[0][0] * f[2];
+    const Double8 nz = e[0][0] * f[1] - e[0][1] * f[0];
+    const Double8 nn = nx * nx + ny * ny + nz * nz;
+    Double8 l_sq = zero;
+    for (std::size_t k = 0; k < 3; ++k) {
+      const Double8 len_sq = e[k][0] * e[k][0] + e[k][1] * e[k][1] + e[k][2] * e[k][2];
+      l_sq = len_sq > l_sq ? len_sq : l_sq;
+    }
+    // (nn > 0: a triangle whose l⁴ underflows would pass the shape test with nn = 0.)
+    ok &= (nn >= kShapedSq * l_sq * l_sq) & (nn > zero);
+    Double8 norm = ok ? nn : one, edge = ok ? l_sq : one;
+    Isa::sqrt(norm);
+    Isa::sqrt(edge);
+    const Double8 inv_norm = one / norm, edge_scale = one / edge;
+    const Double8 u[3] = {nx * inv_norm, ny * inv_norm, nz * inv_norm};
+    auto put = [&](std::size_t k, const Double8 (&normal)[3], std::size_t through) {
+      const Double8 offset =
+          zero - (normal[0] * c[3 * through] + normal[1] * c[3 * through + 1] + normal[2] * c[3 * through + 2]);
+      for (std::size_t i = 0; i < 3; ++i) {
+        const Double8 v = ok ? normal[i] : zero;
+        std::memcpy(plane + (4 * k + i) * stride + t, &v, sizeof v);
+      }
+      const Double8 v = ok ? offset : zero;
+      std::memcpy(plane + (4 * k + 3) * stride + t, &v, sizeof v);
+    };
+    put(0, u, 0);
+    for (std::size_t k = 0; k < 3; ++k) {
+      // e × n points out of the triangle and has length |e| <= l: scaled by 1/l, not 1/|e| (one
+      // square root instead of three), o_k only gets smaller.
+      const Double8 m[3] = {edge_scale * (e[k][1] * u[2] - e[k][2] * u[1]),
+                            edge_scale * (e[k][2] * u[0] - e[k][0] * u[2]),
+                            edge_scale * (e[k][0] * u[1] - e[k][1] * u[0])};
+      put(k + 1, m, k);
+    }
+  }
+}
+
 __attribute__((target("avx512f"))) std::size_t plane_bounds_avx512(const double* plane, std::size_t stride,
                                                                    std::size_t n, const Vec3& p, double* out) {
   return plane_bounds_body(plane, stride, n, p, out);
@@ -475,8 +566,35 @@ __attribute__((target("avx512f"))) std::size_t plane_bounds_avx512(const double*
 std::size_t plane_bounds_baseline(const double* plane, std::size_t stride, std::size_t n, const Vec3& p, double* out) {
   return plane_bounds_body(plane, stride, n, p, out);
 }
-using PlaneBounds = std::size_t (*)(const double*, std::size_t, std::size_t, const Vec3&, double*);
-const PlaneBounds plane_bounds = __builtin_cpu_supports("avx512f") ? plane_bounds_avx512 : plane_bounds_baseline;
+__attribute__((target("avx512f"))) void plane_setup_avx512(const double* corner, const std::int64_t* regular,
+                                                           std::size_t stride, std::size_t n, double* plane) {
+  plane_setup_body<Avx512>(corner, regular, stride, n, plane);
+}
+void plane_setup_baseline(const double* corner, const std::int64_t* regular, std::size_t stride, std::size_t n,
+                          double* plane) {
+  plane_setup_body<Baseline>(corner, regular, stride, n, plane);
+}
+
+// The kernels one closest() call uses: AVX-512 where the CPU has it, unless the environment
+// variable OSTEON_SIMD=baseline asks for the x86-64 baseline (so that tests on an AVX-512
+// machine cover the path a machine without it takes; docs/metrics.md). Read once per call.
+struct PlaneKernels {
+  std::size_t (*bounds)(const double*, std::size_t, std::size_t, const Vec3&, double*);
+  void (*setup)(const double*, const std::int64_t*, std::size_t, std::size_t, double*);
+};
+PlaneKernels plane_kernels() {
+  static const bool has_avx512 = __builtin_cpu_supports("avx512f");
+  const char* forced = std::getenv("OSTEON_SIMD");
+  if (forced != nullptr && *forced != '\0') {
+    if (std::strcmp(forced, "baseline") != 0) {
+      throw InvalidInput(std::string("metrics::SurfaceIndex: OSTEON_SIMD is '") + forced +
+                         "'; it must be 'baseline' or unset");
+    }
+    return {plane_bounds_baseline, plane_setup_baseline};
+  }
+  if (has_avx512) return {plane_bounds_avx512, plane_setup_avx512};
+  return {plane_bounds_baseline, plane_setup_baseline};
+}
 
 // The grid's shape (docs/metrics.md, "Certified cells"): cubes kCellRel mean edges wide and the
 // certificate margin delta a fraction kDeltaFrac of the cube (measured on the paper-scale case).
@@ -1018,68 +1136,66 @@ void cube_bounds(const RTCBoundsFunctionArguments* args) {
   b->upper_z = box[5];
 }
 
-// One certificate cube's candidates (see Grid): its listed triangles, with their bounding
-// planes for plane_bounds (padded to a multiple of 8 with infinite bounds).
-struct ListedTriangle {
-  Triangle t;
-  std::int32_t face, original;
-};
+// One certificate cube's candidates (see Grid): its listed faces, with their bounding planes for
+// plane_bounds (padded to a multiple of 8 with infinite bounds). A listed triangle is loaded in
+// full only when it is offered: a query offers one or two of the ~64.
 struct CellCandidates {
-  std::vector<ListedTriangle> triangles;
+  PlaneKernels kernels{};
+  const std::int32_t* face = nullptr;  // the listed internal faces, in the grid's list
+  std::size_t n_listed = 0;
+  std::vector<double> corner;      // 9 rows of `stride` (plane_setup_body)
+  std::vector<std::int64_t> regular;
   std::vector<double> plane, bound;  // kPlaneRows rows of `stride`; one lb² per triangle
   std::size_t stride = 0;
 
   void load(const Geometry& g, std::size_t slot) {
     const Grid& grid = g.grid;
-    triangles.clear();
-    for (auto i = grid.offset[slot]; i < grid.offset[slot + 1]; ++i) {
-      const std::int32_t f = grid.ref[static_cast<std::size_t>(i)];
-      triangles.push_back({load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)]});
-    }
-    const std::size_t n_listed = triangles.size();
+    const auto begin = static_cast<std::size_t>(grid.offset[slot]);
+    const auto end = static_cast<std::size_t>(grid.offset[slot + 1]);
+    n_listed = end - begin;
+    face = grid.ref.data() + begin;
     stride = (n_listed + 7) & ~std::size_t{7};
-    plane.assign(kPlaneRows * stride, 0.0);
+    corner.resize(9 * stride);
+    regular.resize(stride);
+    plane.resize(kPlaneRows * stride);
     bound.resize(stride);
-    // Padding: an infinite bound, never the smallest.
-    for (std::size_t t = n_listed; t < stride; ++t) plane[3 * stride + t] = std::numeric_limits<double>::infinity();
+    const double* V = g.V.data();  // row-major #V×3
+    const std::int32_t* F = g.F.data();
     for (std::size_t t = 0; t < n_listed; ++t) {
-      const Triangle& tri = triangles[t].t;
-      if (tri.kind != kRegular) continue;
-      const Vec3 n = (tri.p[1] - tri.p[0]).cross(tri.p[2] - tri.p[0]);
-      double l_sq = 0;
-      for (std::size_t k = 0; k < 3; ++k) l_sq = std::max(l_sq, (tri.p[(k + 1) % 3] - tri.p[k]).squaredNorm());
-      if (!(n.squaredNorm() >= kShapedSq * l_sq * l_sq)) continue;
-      const Vec3 unit = n / std::sqrt(n.squaredNorm());
-      const double edge_scale = 1 / std::sqrt(l_sq);
-      auto put = [&](std::size_t k, const Vec3& normal, const Vec3& through) {
-        for (int i = 0; i < 3; ++i) plane[(4 * k + static_cast<std::size_t>(i)) * stride + t] = normal[i];
-        plane[(4 * k + 3) * stride + t] = -normal.dot(through);
-      };
-      put(0, unit, tri.p[0]);
+      const auto f = static_cast<std::size_t>(face[t]);
       for (std::size_t k = 0; k < 3; ++k) {
-        // Edge k runs p_k -> p_k+1; e x n points out of the triangle and has length |e| <= l:
-        // scaled by 1/l, not 1/|e| (one square root instead of three), o_k only gets smaller.
-        put(k + 1, edge_scale * (tri.p[(k + 1) % 3] - tri.p[k]).cross(unit), tri.p[k]);
+        const double* v = V + 3 * static_cast<std::size_t>(F[3 * f + k]);
+        for (std::size_t i = 0; i < 3; ++i) corner[(3 * k + i) * stride + t] = v[i];
       }
+      regular[t] = g.kind[f] == kRegular ? -1 : 0;
     }
+    // Padding: corners at the origin, not regular (zero planes); then an infinite bound, never
+    // the smallest.
+    for (std::size_t t = n_listed; t < stride; ++t) {
+      for (std::size_t r = 0; r < 9; ++r) corner[r * stride + t] = 0;
+      regular[t] = 0;
+    }
+    kernels.setup(corner.data(), regular.data(), stride, stride, plane.data());
+    for (std::size_t t = n_listed; t < stride; ++t) plane[3 * stride + t] = std::numeric_limits<double>::infinity();
   }
 
   // The exact minimum over the listed triangles (at least one). The one with the smallest lower
   // bound is offered first: lb is its exact distance when the query projects inside it, so it is
   // nearly always the answer, and its distance then leaves only near-ties to test.
-  Best nearest(const Vec3& p, double mesh_radius_mm) {
+  Best nearest(const Geometry& g, const Vec3& p, double mesh_radius_mm) {
     Best b;
-    const std::size_t n_listed = triangles.size();
+    auto offer_listed = [&](std::size_t t) {
+      const std::int32_t f = face[t];
+      offer(b, p, load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)]);
+    };
     // (The padding's bounds are infinite, so the smallest is a listed triangle; min() is a guard.)
-    const std::size_t first = std::min(plane_bounds(plane.data(), stride, stride, p, bound.data()), n_listed - 1);
-    const ListedTriangle& likely = triangles[first];
-    offer(b, p, likely.t, likely.face, likely.original);
+    const std::size_t first = std::min(kernels.bounds(plane.data(), stride, stride, p, bound.data()), n_listed - 1);
+    offer_listed(first);
     const double d = std::sqrt(b.dist_sq) + kBoundRel * (p.norm() + mesh_radius_mm);
     const double limit = d * d;
     for (std::size_t t = 0; t < n_listed; ++t) {
       if (bound[t] > limit || t == first) continue;
-      const ListedTriangle& pt = triangles[t];
-      offer(b, p, pt.t, pt.face, pt.original);
+      offer_listed(t);
     }
     return b;
   }
@@ -1524,26 +1640,59 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
 
   // Chunks of consecutive sorted queries, each gathered into a small buffer (independent random
   // reads, which the CPU overlaps) and answered in curve order, then scattered to the outputs.
-  // Buffers are per chunk, not per query set: fresh memory is expensive to fault in. The answer
-  // does not depend on the chunking (see the top of the file); a fixed grain keeps the work per
-  // task predictable.
+  // Buffers are per thread and chunk-sized, not per query set: fresh memory is expensive to fault
+  // in. The answer does not depend on the chunking (see the top of the file); a fixed grain keeps
+  // the work per task predictable.
   constexpr std::size_t kChunk = 1024;
+  const PlaneKernels kernels = plane_kernels();
   const std::size_t n_chunks = (order.size() + kChunk - 1) / kChunk;
   std::atomic<std::int64_t> n_undefined{0};
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_chunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+  // Each thread's buffers, reused by the chunks it runs instead of ~0.3 MB allocated and
+  // initialised per chunk, and its current certificate cube, which stays loaded across the
+  // chunks it runs: a cube's candidates depend only on the cube, not on the chunk.
+  struct Scratch {
     // The whole chunk (q_all, row_all, best_all) and the queries the certificate leaves open
     // (q, row, answers; cell_best their best listed candidate, pending their place in the chunk).
-    std::vector<Vec3> q_all(kChunk), q(kChunk);
-    std::vector<Best> best_all(kChunk), answers(kChunk), cell_best(kChunk);
-    std::vector<Eigen::Index> row_all(kChunk), row(kChunk);
-    std::vector<std::size_t> pending(kChunk);
+    std::vector<Vec3> q_all, q;
+    std::vector<Best> best_all, answers, cell_best;
+    std::vector<Eigen::Index> row_all, row;
+    std::vector<std::size_t> pending;
     Offered offered;
     std::vector<std::int32_t> gathered;  // the union of some cubes' lists (near fallback)
-    gathered.reserve(1024);
     std::vector<std::pair<double, std::int32_t>> kept;  // cubes of a far search
-    kept.reserve(1024);
     CellCandidates cell;  // the current certificate cube's triangles
-    cell.triangles.reserve(256);
+    std::int64_t cached = -1;  // its slot
+  };
+  tbb::enumerable_thread_specific<Scratch> scratch([&] {
+    Scratch s;
+    s.q_all.resize(kChunk);
+    s.q.resize(kChunk);
+    s.best_all.resize(kChunk);
+    s.answers.resize(kChunk);
+    s.cell_best.resize(kChunk);
+    s.row_all.resize(kChunk);
+    s.row.resize(kChunk);
+    s.pending.resize(kChunk);
+    s.gathered.reserve(1024);
+    s.kept.reserve(1024);
+    s.cell.kernels = kernels;
+    return s;
+  });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_chunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    Scratch& local = scratch.local();
+    std::vector<Vec3>& q_all = local.q_all;
+    std::vector<Vec3>& q = local.q;
+    std::vector<Best>& best_all = local.best_all;
+    std::vector<Best>& answers = local.answers;
+    std::vector<Best>& cell_best = local.cell_best;
+    std::vector<Eigen::Index>& row_all = local.row_all;
+    std::vector<Eigen::Index>& row = local.row;
+    std::vector<std::size_t>& pending = local.pending;
+    Offered& offered = local.offered;
+    std::vector<std::int32_t>& gathered = local.gathered;
+    std::vector<std::pair<double, std::int32_t>>& kept = local.kept;
+    CellCandidates& cell = local.cell;
+    std::int64_t& cached = local.cached;
     std::int64_t local_undefined = 0;
     for (std::size_t chunk = r.begin(); chunk < r.end(); ++chunk) {
       const std::size_t first = chunk * kChunk;
@@ -1562,7 +1711,6 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
         pending[n++] = j;
       };
       {
-        std::int64_t cached = -1;
         for (std::size_t j = 0; j < n_all; ++j) {
           const Vec3& p = q_all[j];
           std::array<std::int64_t, 3> c{};
@@ -1576,7 +1724,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
             cached = slot;
             cell.load(m.geom, static_cast<std::size_t>(slot));
           }
-          const Best b = cell.nearest(p, m.mesh_radius_mm);
+          const Best b = cell.nearest(m.geom, p, m.mesh_radius_mm);
           // The room B(p, d) has inside C grown by delta. The cube's bounds and the differences
           // are rounded (below 1e-15 of |p| + R + s), d is computed in double like every rival's
           // distance (a triangle that ties or beats it in double is within d(1 + 1e-15) + 1e-15

@@ -19,7 +19,9 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <cstdlib>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -685,10 +687,10 @@ TEST(SurfaceIndex, CertifiedCellsWithGiantAndDegenerateTrianglesFarFromOrigin) {
   expect_matches_brute_force(mesh, P, "giant, degenerate, far");
 }
 
-TEST(SurfaceIndex, CertifiedCellsWithNeedleTriangles) {
-  // A curved height field whose rows of triangles are 0.3 mm down to 5e-5 mm wide and 1 mm long
-  // (|n|/l² from 0.3 to 5e-5): the cells' plane-and-edge bound is used above |n|/l² = 1e-3 and
-  // replaced by "always test" below it; both must give the brute force's answer.
+// A curved height field whose rows of triangles are 0.3 mm down to 5e-5 mm wide and 1 mm long
+// (|n|/l² from 0.3 to 5e-5): the cells' plane-and-edge bound is used above |n|/l² = 1e-3 and
+// replaced by "always test" below it.
+TriMesh needle_field() {
   const std::array<double, 4> widths_mm{0.3, 0.002, 0.0002, 0.00005};
   const int nx = 30, ny = 40;
   TriMesh mesh;
@@ -710,7 +712,72 @@ TEST(SurfaceIndex, CertifiedCellsWithNeedleTriangles) {
       mesh.F.row(f++) << a, d, c;
     }
   }
+  return mesh;
+}
+
+TEST(SurfaceIndex, CertifiedCellsWithNeedleTriangles) {
+  // Both sides of the shape threshold must give the brute force's answer.
+  const TriMesh mesh = needle_field();
   expect_matches_brute_force(mesh, dense_scan(mesh, 25, 2000, 0.5), "needles");
+}
+
+// Sets an environment variable for one scope, then restores it.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old;
+    setenv(name, value, 1);
+  }
+  ~ScopedEnv() {
+    if (old_) {
+      setenv(name_, old_->c_str(), 1);
+    } else {
+      unsetenv(name_);
+    }
+  }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  std::optional<std::string> old_;
+};
+
+TEST(SurfaceIndex, BaselineKernelsEqualTheDefaultAndTheBruteForce) {
+  // The certified cells' plane set-up and bounds run as AVX-512 where the CPU has it, else as
+  // x86-64 baseline code; OSTEON_SIMD=baseline forces the latter, so that an AVX-512 machine
+  // tests both. Both must give the brute force's answers and the same bits (only the set of
+  // triangles tested may differ, never a tested triangle's distance).
+  ClosestQueryOptions options;
+  options.signed_distance = true;
+  auto same_bits = [](const auto& a, const auto& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(*a.data()) * static_cast<std::size_t>(a.size())) == 0;
+  };
+  const TriMesh sphere = sim::make_icosphere(10, 3), needles = needle_field(), bone = talus();
+  const Points3 on_sphere = dense_scan(sphere, 41, 1500, 4 * mean_edge(sphere));
+  const Points3 on_needles = dense_scan(needles, 42, 1500, 0.5);
+  const Points3 on_bone = dense_scan(bone, 43, 20000, 4 * mean_edge(bone));
+  const SurfaceIndex bone_index(bone);
+  const ClosestPoints fast = bone_index.closest(on_bone, options);
+  {
+    const ScopedEnv baseline("OSTEON_SIMD", "baseline");
+    expect_matches_brute_force(sphere, on_sphere, "dense icosphere, baseline kernels");
+    expect_matches_brute_force(needles, on_needles, "needles, baseline kernels");
+    const ClosestPoints base = bone_index.closest(on_bone, options);
+    EXPECT_TRUE(same_bits(fast.distance_mm, base.distance_mm));
+    EXPECT_TRUE(same_bits(fast.signed_distance_mm, base.signed_distance_mm));
+    EXPECT_TRUE(same_bits(fast.face, base.face));
+    EXPECT_TRUE(same_bits(fast.barycentric, base.barycentric));
+    EXPECT_TRUE(same_bits(fast.closest_mm, base.closest_mm));
+    EXPECT_EQ(fast.feature, base.feature);
+  }
+  const ScopedEnv typo("OSTEON_SIMD", "avx512");
+  try {
+    (void)bone_index.closest(on_bone.topRows(10));
+    FAIL() << "OSTEON_SIMD=avx512 accepted";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("OSTEON_SIMD"), std::string::npos) << e.what();
+  }
 }
 
 // A planar grid of (nx - 1) × (ny - 1) squares of side `step`, two triangles each, at height z.
