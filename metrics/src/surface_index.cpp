@@ -597,9 +597,11 @@ PlaneKernels plane_kernels() {
 }
 
 // The grid's shape (docs/metrics.md, "Certified cells"): cubes kCellRel mean edges wide and the
-// certificate margin delta a fraction kDeltaFrac of the cube (measured on the paper-scale case).
-constexpr double kCellRel = 3.0;
-constexpr double kDeltaFrac = 0.25;
+// certificate margin delta a fraction kDeltaFrac of the cube (measured on the paper-scale case:
+// against 3 and 0.25, a third fewer references to build and set up, for 0.8% instead of 0.5%
+// of the points left to the fallback).
+constexpr double kCellRel = 3.5;
+constexpr double kDeltaFrac = 0.15;
 // Budgets against degenerate lattices (a few huge triangles among many tiny ones, a long thin
 // mesh): at most this many cubes in the dense box (one bit each) and references in the lists;
 // the cube grows until both hold (with cubes as wide as the mesh both always hold).
