@@ -575,12 +575,40 @@ void plane_setup_baseline(const double* corner, const std::int64_t* regular, std
   plane_setup_body<Baseline>(corner, regular, stride, n, plane);
 }
 
+// The triangles [0, n) (n a multiple of 8) whose bound is not above `limit` (a NaN bound
+// included, like the scalar test `bound > limit` it replaces), ascending, into out; returns
+// how many. One compare per 8 (AVX-512) or 2 (SSE2) bounds and a walk over the set bits: the
+// certified points keep 2-3 of ~61.
+__attribute__((target("avx512f"))) std::size_t candidates_avx512(const double* bound, std::size_t n, double limit,
+                                                                 std::uint32_t* out) {
+  const __m512d top = _mm512_set1_pd(limit);
+  std::size_t count = 0;
+  for (std::size_t t = 0; t < n; t += 8) {
+    for (unsigned mask = _mm512_cmp_pd_mask(_mm512_loadu_pd(bound + t), top, _CMP_NGT_UQ); mask != 0; mask &= mask - 1) {
+      out[count++] = static_cast<std::uint32_t>(t) + static_cast<std::uint32_t>(__builtin_ctz(mask));
+    }
+  }
+  return count;
+}
+std::size_t candidates_baseline(const double* bound, std::size_t n, double limit, std::uint32_t* out) {
+  const __m128d top = _mm_set1_pd(limit);
+  std::size_t count = 0;
+  for (std::size_t t = 0; t < n; t += 2) {
+    for (auto mask = static_cast<unsigned>(_mm_movemask_pd(_mm_cmpngt_pd(_mm_loadu_pd(bound + t), top))); mask != 0;
+         mask &= mask - 1) {
+      out[count++] = static_cast<std::uint32_t>(t) + static_cast<std::uint32_t>(__builtin_ctz(mask));
+    }
+  }
+  return count;
+}
+
 // The kernels one closest() call uses: AVX-512 where the CPU has it, unless the environment
 // variable OSTEON_SIMD=baseline asks for the x86-64 baseline (so that tests on an AVX-512
 // machine cover the path a machine without it takes; docs/metrics.md). Read once per call.
 struct PlaneKernels {
   std::size_t (*bounds)(const double*, std::size_t, std::size_t, const Vec3&, double*);
   void (*setup)(const double*, const std::int64_t*, std::size_t, std::size_t, double*);
+  std::size_t (*candidates)(const double*, std::size_t, double, std::uint32_t*);
 };
 PlaneKernels plane_kernels() {
   static const bool has_avx512 = __builtin_cpu_supports("avx512f");
@@ -590,10 +618,10 @@ PlaneKernels plane_kernels() {
       throw InvalidInput(std::string("metrics::SurfaceIndex: OSTEON_SIMD is '") + forced +
                          "'; it must be 'baseline' or unset");
     }
-    return {plane_bounds_baseline, plane_setup_baseline};
+    return {plane_bounds_baseline, plane_setup_baseline, candidates_baseline};
   }
-  if (has_avx512) return {plane_bounds_avx512, plane_setup_avx512};
-  return {plane_bounds_baseline, plane_setup_baseline};
+  if (has_avx512) return {plane_bounds_avx512, plane_setup_avx512, candidates_avx512};
+  return {plane_bounds_baseline, plane_setup_baseline, candidates_baseline};
 }
 
 // The grid's shape (docs/metrics.md, "Certified cells"): cubes kCellRel mean edges wide and the
@@ -1148,6 +1176,7 @@ struct CellCandidates {
   std::vector<double> corner;      // 9 rows of `stride` (plane_setup_body)
   std::vector<std::int64_t> regular;
   std::vector<double> plane, bound;  // kPlaneRows rows of `stride`; one lb² per triangle
+  std::vector<std::uint32_t> candidate;  // nearest(): the triangles whose bound is within reach
   std::size_t stride = 0;
 
   void load(const Geometry& g, std::size_t slot) {
@@ -1161,6 +1190,7 @@ struct CellCandidates {
     regular.resize(stride);
     plane.resize(kPlaneRows * stride);
     bound.resize(stride);
+    candidate.resize(stride);
     const double* V = g.V.data();  // row-major #V×3
     const std::int32_t* F = g.F.data();
     for (std::size_t t = 0; t < n_listed; ++t) {
@@ -1195,9 +1225,9 @@ struct CellCandidates {
     offer_listed(first);
     const double d = std::sqrt(b.dist_sq) + kBoundRel * (p.norm() + mesh_radius_mm);
     const double limit = d * d;
-    for (std::size_t t = 0; t < n_listed; ++t) {
-      if (bound[t] > limit || t == first) continue;
-      offer_listed(t);
+    const std::size_t n_candidates = kernels.candidates(bound.data(), stride, limit, candidate.data());
+    for (std::size_t k = 0; k < n_candidates; ++k) {
+      if (candidate[k] != first) offer_listed(candidate[k]);
     }
     return b;
   }
