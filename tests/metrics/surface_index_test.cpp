@@ -151,6 +151,19 @@ void expect_matches_brute_force(const TriMesh& mesh, const Points3& P, const std
   }
 }
 
+// Every output of two answers to the same queries is bitwise equal.
+void expect_same_bits(const ClosestPoints& a, const ClosestPoints& b, const std::string& what) {
+  auto same = [](const auto& x, const auto& y) {
+    return x.size() == y.size() && std::memcmp(x.data(), y.data(), sizeof(*x.data()) * static_cast<std::size_t>(x.size())) == 0;
+  };
+  EXPECT_TRUE(same(a.distance_mm, b.distance_mm)) << what;
+  EXPECT_TRUE(same(a.signed_distance_mm, b.signed_distance_mm)) << what;
+  EXPECT_TRUE(same(a.face, b.face)) << what;
+  EXPECT_TRUE(same(a.barycentric, b.barycentric)) << what;
+  EXPECT_TRUE(same(a.closest_mm, b.closest_mm)) << what;
+  EXPECT_EQ(a.feature, b.feature) << what;
+}
+
 TEST(SurfaceIndex, SingleTriangleSevenVoronoiRegions) {
   TriMesh mesh;
   mesh.V.resize(3, 3);
@@ -599,15 +612,7 @@ TEST(SurfaceIndex, BitIdenticalForOneAndTwoThreadsAndAnyQueryOrder) {
   };
   const ClosestPoints one = run(1, P);
   const ClosestPoints two = run(2, P);
-  auto same_bits = [](const auto& a, const auto& b) {
-    return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(*a.data()) * static_cast<std::size_t>(a.size())) == 0;
-  };
-  EXPECT_TRUE(same_bits(one.distance_mm, two.distance_mm));
-  EXPECT_TRUE(same_bits(one.signed_distance_mm, two.signed_distance_mm));
-  EXPECT_TRUE(same_bits(one.face, two.face));
-  EXPECT_TRUE(same_bits(one.barycentric, two.barycentric));
-  EXPECT_TRUE(same_bits(one.closest_mm, two.closest_mm));
-  EXPECT_EQ(one.feature, two.feature);
+  expect_same_bits(one, two, "1 against 2 threads");
   // Reversed query order: each query's answer does not depend on its neighbours.
   const Points3 reversed = P.colwise().reverse();
   const ClosestPoints back = run(2, reversed);
@@ -750,9 +755,6 @@ TEST(SurfaceIndex, BaselineKernelsEqualTheDefaultAndTheBruteForce) {
   // triangles tested may differ, never a tested triangle's distance).
   ClosestQueryOptions options;
   options.signed_distance = true;
-  auto same_bits = [](const auto& a, const auto& b) {
-    return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(*a.data()) * static_cast<std::size_t>(a.size())) == 0;
-  };
   const TriMesh sphere = sim::make_icosphere(10, 3), needles = needle_field(), bone = talus();
   const Points3 on_sphere = dense_scan(sphere, 41, 1500, 4 * mean_edge(sphere));
   const Points3 on_needles = dense_scan(needles, 42, 1500, 0.5);
@@ -764,12 +766,7 @@ TEST(SurfaceIndex, BaselineKernelsEqualTheDefaultAndTheBruteForce) {
     expect_matches_brute_force(sphere, on_sphere, "dense icosphere, baseline kernels");
     expect_matches_brute_force(needles, on_needles, "needles, baseline kernels");
     const ClosestPoints base = bone_index.closest(on_bone, options);
-    EXPECT_TRUE(same_bits(fast.distance_mm, base.distance_mm));
-    EXPECT_TRUE(same_bits(fast.signed_distance_mm, base.signed_distance_mm));
-    EXPECT_TRUE(same_bits(fast.face, base.face));
-    EXPECT_TRUE(same_bits(fast.barycentric, base.barycentric));
-    EXPECT_TRUE(same_bits(fast.closest_mm, base.closest_mm));
-    EXPECT_EQ(fast.feature, base.feature);
+    expect_same_bits(fast, base, "default against baseline kernels");
   }
   const ScopedEnv typo("OSTEON_SIMD", "avx512");
   try {
