@@ -1742,37 +1742,35 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
         q[n] = q_all[j];
         pending[n++] = j;
       };
-      {
-        for (std::size_t j = 0; j < n_all; ++j) {
-          const Vec3& p = q_all[j];
-          std::array<std::int64_t, 3> c{};
-          for (std::size_t k = 0; k < 3; ++k) c[k] = grid.axis_cell(p[static_cast<Eigen::Index>(k)], k);
-          const std::int64_t slot = grid.slot(c);
-          if (slot < 0) {  // outside the grid, or no triangle near this cube
-            leave_open(j, Best{});
-            continue;
-          }
-          if (slot != cached) {
-            cached = slot;
-            cell.load(m.geom, static_cast<std::size_t>(slot));
-          }
-          const Best b = cell.nearest(m.geom, p, m.mesh_radius_mm);
-          // The room B(p, d) has inside C grown by delta. The cube's bounds and the differences
-          // are rounded (below 1e-15 of |p| + R + s), d is computed in double like every rival's
-          // distance (a triangle that ties or beats it in double is within d(1 + 1e-15) + 1e-15
-          // (|p| + R)): the 1e-9 slack covers all of it, and the binning's own slack is extra.
-          double room = std::numeric_limits<double>::infinity();
-          for (std::size_t k = 0; k < 3; ++k) {
-            const auto i = static_cast<Eigen::Index>(k);
-            const double a = grid.lower(c, k);
-            room = std::min({room, p[i] - a, a + grid.cell_mm - p[i]});
-          }
-          const double slack = 1e-9 * (p.norm() + m.mesh_radius_mm + grid.cell_mm);
-          if (std::sqrt(b.dist_sq) + slack <= grid.delta_mm + room) {
-            best_all[j] = b;
-          } else {
-            leave_open(j, b);
-          }
+      for (std::size_t j = 0; j < n_all; ++j) {
+        const Vec3& p = q_all[j];
+        std::array<std::int64_t, 3> c{};
+        for (std::size_t k = 0; k < 3; ++k) c[k] = grid.axis_cell(p[static_cast<Eigen::Index>(k)], k);
+        const std::int64_t slot = grid.slot(c);
+        if (slot < 0) {  // outside the grid, or no triangle near this cube
+          leave_open(j, Best{});
+          continue;
+        }
+        if (slot != cached) {
+          cached = slot;
+          cell.load(m.geom, static_cast<std::size_t>(slot));
+        }
+        const Best b = cell.nearest(m.geom, p, m.mesh_radius_mm);
+        // The room B(p, d) has inside C grown by delta. The cube's bounds and the differences
+        // are rounded (below 1e-15 of |p| + R + s), d is computed in double like every rival's
+        // distance (a triangle that ties or beats it in double is within d(1 + 1e-15) + 1e-15
+        // (|p| + R)): the 1e-9 slack covers all of it, and the binning's own slack is extra.
+        double room = std::numeric_limits<double>::infinity();
+        for (std::size_t k = 0; k < 3; ++k) {
+          const auto i = static_cast<Eigen::Index>(k);
+          const double a = grid.lower(c, k);
+          room = std::min({room, p[i] - a, a + grid.cell_mm - p[i]});
+        }
+        const double slack = 1e-9 * (p.norm() + m.mesh_radius_mm + grid.cell_mm);
+        if (std::sqrt(b.dist_sq) + slack <= grid.delta_mm + room) {
+          best_all[j] = b;
+        } else {
+          leave_open(j, b);
         }
       }
       // Pass 2, the rest. Every query first gets a real candidate: its best listed triangle, if

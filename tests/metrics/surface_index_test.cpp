@@ -692,6 +692,21 @@ TEST(SurfaceIndex, CertifiedCellsWithGiantAndDegenerateTrianglesFarFromOrigin) {
   expect_matches_brute_force(mesh, P, "giant, degenerate, far");
 }
 
+// The triangles of an nx × ny lattice of vertices numbered row by row (j nx + i), two per
+// square.
+Triangles lattice_triangles(int nx, int ny) {
+  Triangles F(2 * (nx - 1) * (ny - 1), 3);
+  Eigen::Index f = 0;
+  for (int j = 0; j + 1 < ny; ++j) {
+    for (int i = 0; i + 1 < nx; ++i) {
+      const std::int32_t a = j * nx + i, b = a + 1, c = a + nx, d = c + 1;
+      F.row(f++) << a, b, d;
+      F.row(f++) << a, d, c;
+    }
+  }
+  return F;
+}
+
 // A curved height field whose rows of triangles are 0.3 mm down to 5e-5 mm wide and 1 mm long
 // (|n|/l² from 0.3 to 5e-5): the cells' plane-and-edge bound is used above |n|/l² = 1e-3 and
 // replaced by "always test" below it.
@@ -708,15 +723,7 @@ TriMesh needle_field() {
     }
     y += widths_mm[static_cast<std::size_t>(j) % widths_mm.size()];
   }
-  mesh.F.resize(2 * (nx - 1) * (ny - 1), 3);
-  Eigen::Index f = 0;
-  for (int j = 0; j + 1 < ny; ++j) {
-    for (int i = 0; i + 1 < nx; ++i) {
-      const std::int32_t a = j * nx + i, b = a + 1, c = a + nx, d = c + 1;
-      mesh.F.row(f++) << a, b, d;
-      mesh.F.row(f++) << a, d, c;
-    }
-  }
+  mesh.F = lattice_triangles(nx, ny);
   return mesh;
 }
 
@@ -784,15 +791,7 @@ TriMesh plane_patch(int nx, int ny, double step, double z, double x0 = 0) {
   for (int j = 0; j < ny; ++j) {
     for (int i = 0; i < nx; ++i) mesh.V.row(j * nx + i) << x0 + i * step, j * step, z + 0.01 * std::sin(i + 2.0 * j);
   }
-  mesh.F.resize(2 * (nx - 1) * (ny - 1), 3);
-  Eigen::Index f = 0;
-  for (int j = 0; j + 1 < ny; ++j) {
-    for (int i = 0; i + 1 < nx; ++i) {
-      const std::int32_t a = j * nx + i, b = a + 1, c = a + nx, d = c + 1;
-      mesh.F.row(f++) << a, b, d;
-      mesh.F.row(f++) << a, d, c;
-    }
-  }
+  mesh.F = lattice_triangles(nx, ny);
   return mesh;
 }
 
