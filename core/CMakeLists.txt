@@ -8,6 +8,7 @@ osteon_add_library(core
     src/io.cpp
     src/landmarks.cpp
     src/lazy_module.cpp
+    src/memory.cpp
     src/mesh.cpp
     src/obj_io.cpp
     src/off_io.cpp

@@ -14,36 +14,14 @@
 #include <cstdint>
 #include <vector>
 
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
-
 namespace osteon {
 
 /// Asks for huge pages and pre-faults the whole pages inside [data, data + bytes), which the
 /// caller owns and is about to write. Buffers under 4 MiB are left alone: huge pages are 2 MiB,
-/// and for small buffers the system calls cost more than they save.
-inline void prepare_for_writing(void* data, std::size_t bytes) {
-#if defined(__linux__)
-  constexpr std::uintptr_t kPage = 4096;
-  if (data == nullptr || bytes < (std::size_t{4} << 20)) return;
-  const auto first = (reinterpret_cast<std::uintptr_t>(data) + kPage - 1) & ~(kPage - 1);
-  const auto last = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(kPage - 1);
-  if (last <= first) return;
-  void* const range = reinterpret_cast<void*>(first);
-  const std::size_t length = last - first;
-#ifdef MADV_HUGEPAGE
-  (void)::madvise(range, length, MADV_HUGEPAGE);
-#endif
-#ifndef MADV_POPULATE_WRITE
-  constexpr int MADV_POPULATE_WRITE = 23;  // Linux 5.14; absent from older glibc headers
-#endif
-  (void)::madvise(range, length, MADV_POPULATE_WRITE);
-#else
-  (void)data;
-  (void)bytes;
-#endif
-}
+/// and for small buffers the system calls cost more than they save. Large buffers are faulted
+/// in by several threads at once (TBB), since the page zeroing, and a virtual machine's own
+/// fault behind it, run at one core's speed per call (core/src/memory.cpp).
+void prepare_for_writing(void* data, std::size_t bytes);
 
 /// Grows an empty vector to n value-initialised elements, preparing its pages first.
 template <class T>
