@@ -254,12 +254,16 @@ void run_distance(const DistanceCommand& c) {
   const double load_scan_s = seconds_since(phase);
   if (scan.n_points() == 0) throw InvalidInput("scan '" + c.scan_path + "' holds no points");
   phase = Clock::now();
-  const TriMesh mesh = read_mesh(c.mesh_path, read);
+  TriMesh mesh = read_mesh(c.mesh_path, read);
   const double load_mesh_s = seconds_since(phase);
+  const Eigen::Index mesh_vertices = mesh.n_vertices(), mesh_faces = mesh.n_faces();
 
   const double cpu_loaded = process_cpu_s();
   phase = Clock::now();
   const metrics::SurfaceIndex index(mesh);
+  // The index keeps its own copy. Unless the reverse direction samples the mesh, it goes now,
+  // and the queries' buffers reuse its memory instead of faulting in 90 MB more at 6.7M points.
+  if (c.coverage_radii_mm.empty()) mesh = TriMesh{};
   const double build_s = seconds_since(phase);
   const double cpu_built = process_cpu_s();
 
@@ -332,8 +336,8 @@ void run_distance(const DistanceCommand& c) {
   j["schema"] = "osteon.distance/1";
   j["scan"] = {{"path", c.scan_path}, {"points", scan.n_points()}};
   j["mesh"] = {{"path", c.mesh_path},
-               {"vertices", mesh.n_vertices()},
-               {"faces", mesh.n_faces()},
+               {"vertices", mesh_vertices},
+               {"faces", mesh_faces},
                {"closed", r.mesh_closed},
                {"degenerate_faces", index.n_degenerate_faces()}};
   j["unit"] = "mm";
@@ -402,7 +406,7 @@ void run_distance(const DistanceCommand& c) {
     std::cout << j.dump(2) << '\n';
     return;
   }
-  std::cout << c.scan_path << " (" << scan.n_points() << " points) to " << c.mesh_path << " (" << mesh.n_faces()
+  std::cout << c.scan_path << " (" << scan.n_points() << " points) to " << c.mesh_path << " (" << mesh_faces
             << " triangles, " << (r.mesh_closed ? "closed" : "open") << ")\n";
   std::cout << "  distance    mean " << fixed(s.mean, 4) << "  RMS " << fixed(s.rms, 4) << "  SD " << fixed(s.sd, 4)
             << "  median " << fixed(s.median, 4) << " mm\n";

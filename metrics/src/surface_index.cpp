@@ -1587,16 +1587,12 @@ bool SurfaceIndex::is_inward() const {
   return impl_->sign.is_closed && impl_->sign.signed_volume_mm3 < 0;
 }
 
-ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, const ClosestQueryOptions& options) const {
-  const Impl& m = *impl_;
-  const Eigen::Index n_q = queries.rows();
-  // The edge analysis also gives the adjacency that descend() walks.
-  std::call_once(impl_->sign_once, [this] { impl_->prepare_signs(); });
+namespace {
 
-  ClosestPoints out;
-  // Every output entry is written once, in scattered order: fresh pages are prepared first
-  // (osteon/core/memory.h).
-  const auto n_rows = static_cast<std::size_t>(n_q);
+// Sizes the outputs of closest() for n queries. Every entry is written once, in scattered order:
+// fresh pages are prepared first (osteon/core/memory.h).
+void allocate_outputs(ClosestPoints& out, std::size_t n_rows, const ClosestQueryOptions& options) {
+  const auto n_q = static_cast<Eigen::Index>(n_rows);
   out.distance_mm.resize(n_q);
   prepare_for_writing(out.distance_mm.data(), n_rows * sizeof(double));
   out.face.resize(n_q);
@@ -1615,7 +1611,22 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
     prepare_for_writing(out.signed_distance_mm.data(), n_rows * sizeof(double));
     resize_prepared(out.sign_status, n_rows);
   }
-  if (n_q == 0) return out;
+}
+
+}  // namespace
+
+ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, const ClosestQueryOptions& options) const {
+  const Impl& m = *impl_;
+  const Eigen::Index n_q = queries.rows();
+  // The edge analysis also gives the adjacency that descend() walks.
+  std::call_once(impl_->sign_once, [this] { impl_->prepare_signs(); });
+
+  ClosestPoints out;
+  const auto n_rows = static_cast<std::size_t>(n_q);
+  if (n_q == 0) {
+    allocate_outputs(out, 0, options);
+    return out;
+  }
 
   // Query bounding box (and the first non-finite row, reported deterministically).
   struct Extent {
@@ -1669,6 +1680,8 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
     for (Eigen::Index i = r.begin(); i < r.end(); ++i) order[static_cast<std::size_t>(i)] = morton.key(queries.row(i), i);
   });
   detail::radix_sort(order, morton.index_bits());  // keys were made in query order
+  // The outputs after the sort: they reuse its buffer's memory, already faulted in.
+  allocate_outputs(out, n_rows, options);
 
   // Chunks of consecutive sorted queries, each gathered into a small buffer (independent random
   // reads, which the CPU overlaps) and answered in curve order, then scattered to the outputs.
