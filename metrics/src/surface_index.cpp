@@ -654,57 +654,32 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
     }
   };
   double grow = 0;  // what each face box is grown by when binned: delta plus the slack
-  for (int attempt = 0;; ++attempt) {
-    grid.cell_mm = cell;
-    grid.inv_cell = 1 / cell;
-    grid.delta_mm = kDeltaFrac * cell;
-    // The binning compares a face's box, grown by delta + slack, with cube bounds origin + c s;
-    // the rounding of those few operations on numbers of magnitude <= R + 2 s is below 1e-15 of
-    // that, far inside this slack. The certificate (closest()) uses delta alone.
-    grid.bin_slack_mm = 1e-9 * (radius_mm + 2 * cell);
-    grow = grid.delta_mm + grid.bin_slack_mm;
-    grid.origin = lo.array() - 0.5 * cell;  // every grown face box starts in cube 0 or later
-    double n_cubes = 1;
-    for (std::size_t k = 0; k < 3; ++k) {
-      const auto i = static_cast<Eigen::Index>(k);
-      grid.dims[k] = static_cast<std::int64_t>(std::floor((hi[i] + grow - grid.origin[i]) * grid.inv_cell)) + 1;
-      n_cubes *= static_cast<double>(grid.dims[k]);
-    }
-    if (n_cubes > max_cubes && attempt < 64) {
-      cell *= 1.01 * std::cbrt(n_cubes / max_cubes);
-      continue;
-    }
-    const std::int64_t n_refs = tbb::parallel_reduce(
-        tbb::blocked_range<Eigen::Index>(0, n_f, 8192), std::int64_t{0},
-        [&](const tbb::blocked_range<Eigen::Index>& r, std::int64_t sum) {
-          std::array<std::int64_t, 3> a{}, b{};
-          Vec3 flo, fhi;
-          for (Eigen::Index f = r.begin(); f < r.end(); ++f) {
-            face_box(f, flo, fhi);
-            if (grid.range(flo, fhi, grow, a, b)) sum += (b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1);
-          }
-          return sum;
-        },
-        std::plus<>());
-    if (static_cast<double>(n_refs) > max_refs && attempt < 64) {
-      cell *= 1.5;
-      continue;
-    }
-    break;
-  }
-  const std::int64_t n_linear = grid.dims[0] * grid.dims[1] * grid.dims[2];
-  const auto n_words = static_cast<std::size_t>((n_linear + 63) / 64);
-  grid.occupied.assign(n_words, 0);
   // Calls visit(f, linear cube index, core) for every cube face f is binned in; core: the
   // face's own box (grown by the slack only) meets the cube. Faces in parallel, or in ascending
   // order on this thread.
-  auto for_each_ref = [&](auto&& visit, Eigen::Index first = -1, Eigen::Index last = -1) {
+  // With a budget, stops early once the faces' boxes (grown by delta) span more than max_refs
+  // cubes between them (and says so in over_budget), so that the cube can grow first.
+  std::atomic<std::int64_t> boxed_total{0};
+  std::atomic<bool> over_budget{false};
+  auto for_each_ref = [&](auto&& visit, Eigen::Index first = -1, Eigen::Index last = -1, bool budget = false) {
     auto body = [&](const tbb::blocked_range<Eigen::Index>& r) {
       std::array<std::int64_t, 3> a{}, b{}, ca{}, cb{};
       Vec3 flo, fhi;
+      std::int64_t boxed_here = 0;
+      if (budget && over_budget.load(std::memory_order_relaxed)) return;
       for (Eigen::Index f = r.begin(); f < r.end(); ++f) {
         face_box(f, flo, fhi);
         if (!grid.range(flo, fhi, grow, a, b)) continue;
+        const std::int64_t boxed = (b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1);
+        if (budget) {
+          // (A partial sum above the budget means the whole one is; the decision does not
+          // depend on the order the faces are visited in.)
+          boxed_here += boxed;
+          if (static_cast<double>(boxed_here + boxed_total.load(std::memory_order_relaxed)) > max_refs) {
+            over_budget.store(true, std::memory_order_relaxed);
+            return;
+          }
+        }
         const bool any_core = grid.range(flo, fhi, grid.bin_slack_mm, ca, cb);
         // A large, well-shaped face (its box spans more than 8 cubes) is also tested against
         // each cube's plane distance: it can meet a box only if its plane does, i.e. if
@@ -713,7 +688,7 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
         // offsets of the face's own points are within ~1e-12 R |n| of zero, inside the slack.
         Vec3 n = Vec3::Zero(), p0 = g.V.row(g.F(f, 0));
         double reach_grow = 0, reach_core = 0, tol = 0;
-        const bool large = (b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1) > 8;
+        const bool large = boxed > 8;
         if (large && g.kind[static_cast<std::size_t>(f)] == kRegular) {
           const Vec3 p1 = g.V.row(g.F(f, 1)), p2 = g.V.row(g.F(f, 2));
           const double l_sq = std::max({(p1 - p0).squaredNorm(), (p2 - p1).squaredNorm(), (p2 - p0).squaredNorm()});
@@ -745,6 +720,7 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
           }
         }
       }
+      if (budget) boxed_total.fetch_add(boxed_here, std::memory_order_relaxed);
     };
     if (first >= 0) {  // faces [first, last) in ascending order, on this thread
       if (first < last) body(tbb::blocked_range<Eigen::Index>(first, last));
@@ -752,11 +728,44 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
       tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_f, 4096), body);
     }
   };
-  for_each_ref([&](std::int32_t, std::int64_t i, bool) {
-    std::uint64_t* word = &grid.occupied[static_cast<std::size_t>(i >> 6)];
-    const std::uint64_t bit = std::uint64_t{1} << (i & 63);
-    if (!(__atomic_load_n(word, __ATOMIC_RELAXED) & bit)) __atomic_fetch_or(word, bit, __ATOMIC_RELAXED);
-  });
+  for (int attempt = 0;; ++attempt) {
+    grid.cell_mm = cell;
+    grid.inv_cell = 1 / cell;
+    grid.delta_mm = kDeltaFrac * cell;
+    // The binning compares a face's box, grown by delta + slack, with cube bounds origin + c s;
+    // the rounding of those few operations on numbers of magnitude <= R + 2 s is below 1e-15 of
+    // that, far inside this slack. The certificate (closest()) uses delta alone.
+    grid.bin_slack_mm = 1e-9 * (radius_mm + 2 * cell);
+    grow = grid.delta_mm + grid.bin_slack_mm;
+    grid.origin = lo.array() - 0.5 * cell;  // every grown face box starts in cube 0 or later
+    double n_cubes = 1;
+    for (std::size_t k = 0; k < 3; ++k) {
+      const auto i = static_cast<Eigen::Index>(k);
+      grid.dims[k] = static_cast<std::int64_t>(std::floor((hi[i] + grow - grid.origin[i]) * grid.inv_cell)) + 1;
+      n_cubes *= static_cast<double>(grid.dims[k]);
+    }
+    if (n_cubes > max_cubes && attempt < 64) {
+      cell *= 1.01 * std::cbrt(n_cubes / max_cubes);
+      continue;
+    }
+    // The occupancy bits, in the same pass as the budget of references.
+    const std::int64_t n_linear = grid.dims[0] * grid.dims[1] * grid.dims[2];
+    grid.occupied.assign(static_cast<std::size_t>((n_linear + 63) / 64), 0);
+    boxed_total = 0;
+    over_budget = false;
+    for_each_ref([&](std::int32_t, std::int64_t i, bool) {
+      std::uint64_t* word = &grid.occupied[static_cast<std::size_t>(i >> 6)];
+      const std::uint64_t bit = std::uint64_t{1} << (i & 63);
+      if (!(__atomic_load_n(word, __ATOMIC_RELAXED) & bit)) __atomic_fetch_or(word, bit, __ATOMIC_RELAXED);
+    }, -1, -1, attempt < 64);
+    if (attempt < 64 && (over_budget.load() || static_cast<double>(boxed_total.load()) > max_refs)) {
+      cell *= 1.5;
+      continue;
+    }
+    break;
+  }
+  const std::int64_t n_linear = grid.dims[0] * grid.dims[1] * grid.dims[2];
+  const auto n_words = static_cast<std::size_t>((n_linear + 63) / 64);
   grid.rank.resize(n_words + 1);
   std::uint32_t n_occupied = 0;
   for (std::size_t w = 0; w < n_words; ++w) {
@@ -810,8 +819,15 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
   const auto n_parts = static_cast<std::size_t>(
       std::clamp<Eigen::Index>(std::min<Eigen::Index>(tbb::this_task_arena::max_concurrency(), n_f / 4096), 1, 16));
   auto part_begin = [&](std::size_t k) { return static_cast<Eigen::Index>(static_cast<std::size_t>(n_f) * k / n_parts); };
-  // Per range: its core count and its margin count per cube; then, in place, its cursors.
+  // Per range: its core count and its margin count per cube; then, in place, its cursors. Both
+  // indexed by the cube's rank (its place among the occupied cubes in linear order), which the
+  // occupancy bits give at once; the slots (Morton order) come in only once per cube.
   std::vector<std::vector<std::int64_t>> core_at(n_parts), margin_at(n_parts);
+  auto rank_of_linear = [&](std::int64_t i) {
+    const std::uint64_t word = grid.occupied[static_cast<std::size_t>(i >> 6)];
+    const std::uint64_t bit = std::uint64_t{1} << (i & 63);
+    return static_cast<std::size_t>(grid.rank[static_cast<std::size_t>(i >> 6)] + popcount(word & (bit - 1)));
+  };
   tbb::parallel_for(std::size_t{0}, n_parts, [&](std::size_t k) {
     std::vector<std::int64_t>& core_count = core_at[k];
     std::vector<std::int64_t>& margin_count = margin_at[k];
@@ -819,20 +835,21 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
     margin_count.assign(n_slots, 0);
     for_each_ref(
         [&](std::int32_t, std::int64_t i, bool core) {
-          const auto s = static_cast<std::size_t>(grid.slot_of_linear(i));
-          ++(core ? core_count[s] : margin_count[s]);
+          const std::size_t r = rank_of_linear(i);
+          ++(core ? core_count[r] : margin_count[r]);
         },
         part_begin(k), part_begin(k + 1));
   });
   grid.offset.assign(n_slots + 1, 0);
   grid.core_end.assign(n_slots, 0);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_slots, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t s = r.begin(); s < r.end(); ++s) {
+    for (std::size_t rank = r.begin(); rank < r.end(); ++rank) {
       std::int64_t core = 0, margin = 0;
       for (std::size_t k = 0; k < n_parts; ++k) {
-        core += core_at[k][s];
-        margin += margin_at[k][s];
+        core += core_at[k][rank];
+        margin += margin_at[k][rank];
       }
+      const auto s = static_cast<std::size_t>(grid.slot_of_rank[rank]);
       grid.core_end[s] = core;  // counts for now
       grid.offset[s + 1] = core + margin;
     }
@@ -843,12 +860,13 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
   }
   // Counts become each range's first position in the core and in the margin part.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_slots, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t s = r.begin(); s < r.end(); ++s) {
+    for (std::size_t rank = r.begin(); rank < r.end(); ++rank) {
+      const auto s = static_cast<std::size_t>(grid.slot_of_rank[rank]);
       std::int64_t core = grid.offset[s], margin = grid.core_end[s];
       for (std::size_t k = 0; k < n_parts; ++k) {
-        const std::int64_t n_core = core_at[k][s], n_margin = margin_at[k][s];
-        core_at[k][s] = core;
-        margin_at[k][s] = margin;
+        const std::int64_t n_core = core_at[k][rank], n_margin = margin_at[k][rank];
+        core_at[k][rank] = core;
+        margin_at[k][rank] = margin;
         core += n_core;
         margin += n_margin;
       }
@@ -860,8 +878,8 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
     std::vector<std::int64_t>& margin_cursor = margin_at[k];
     for_each_ref(
         [&](std::int32_t f, std::int64_t i, bool core) {
-          const auto s = static_cast<std::size_t>(grid.slot_of_linear(i));
-          grid.ref[static_cast<std::size_t>((core ? core_cursor[s] : margin_cursor[s])++)] = f;
+          const std::size_t r = rank_of_linear(i);
+          grid.ref[static_cast<std::size_t>((core ? core_cursor[r] : margin_cursor[r])++)] = f;
         },
         part_begin(k), part_begin(k + 1));
   });
