@@ -289,7 +289,6 @@ struct SignData {
   // as CSR: incident[offset[v] .. offset[v + 1]).
   std::vector<std::int64_t> offset;         // #V + 1
   std::vector<std::int32_t> incident;
-  std::vector<SignStatus> vertex_status;    // #V
   bool is_closed = false;
   double signed_volume_mm3 = 0;             // Σ a·(b×c)/6 over the faces, recentred
 };
@@ -971,6 +970,11 @@ struct SurfaceIndex::Impl {
 
   void prepare_signs();
   SignStatus sign_normal(std::int32_t f, ClosestFeature feature, Vec3& normal) const;
+  // A vertex's sign status: the worst of its edges' and faces', or NonManifold if its faces
+  // form more than one fan. Computed when a query needs it, like vertex_normal: 77 of the
+  // 6.7M closest points of the paper-scale case are vertices, and the pass over all 1.9M
+  // vertices it replaces cost 0.1 s of the index build.
+  SignStatus vertex_status(std::int32_t v) const;
   int corner_of(std::int32_t g, std::int32_t v) const { return F(g, 0) == v ? 0 : (F(g, 1) == v ? 1 : 2); }
   // Angle-weighted pseudo-normal of a vertex, not normalised (only signs matter). Computed
   // when a query needs it: few closest points are vertices, and an atan2 per corner of the
@@ -1260,7 +1264,6 @@ void SurfaceIndex::Impl::prepare_signs() {
   // Every entry of these is written below; fresh pages are prepared first (osteon/core/memory.h).
   resize_prepared(d.neighbour, static_cast<std::size_t>(3 * n_f));
   resize_prepared(d.edge_status, static_cast<std::size_t>(3 * n_f));
-  resize_prepared(d.vertex_status, static_cast<std::size_t>(n_v));
 
   // CSR of the faces around each vertex. Serial, so that each list is in ascending face order
   // (which fixes the order of the pseudo-normal sums): counts, inclusive prefix sums, then a
@@ -1348,45 +1351,6 @@ void SurfaceIndex::Impl::prepare_signs() {
   const bool any_face = std::any_of(kind.begin(), kind.end(), [](std::uint8_t k) { return k != kRepeated; });
   d.is_closed = any_face && !open_or_non_manifold.load();
 
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_v, 4096), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    for (Eigen::Index v = r.begin(); v < r.end(); ++v) {
-      const auto begin = offset[static_cast<std::size_t>(v)], end = offset[static_cast<std::size_t>(v) + 1];
-      if (begin == end) {  // unreferenced, or only in repeated-index faces: never a signed feature
-        d.vertex_status[static_cast<std::size_t>(v)] = SignStatus::Degenerate;
-        continue;
-      }
-      SignStatus status = SignStatus::Defined;
-      for (auto i = begin; i < end; ++i) {
-        const std::int32_t g = incident[static_cast<std::size_t>(i)];
-        const int k = corner_of(g, static_cast<std::int32_t>(v));
-        status = worse(status, d.edge_status[static_cast<std::size_t>(3 * g + k)]);
-        status = worse(status, d.edge_status[static_cast<std::size_t>(3 * g + (k + 2) % 3)]);
-        if (kind[static_cast<std::size_t>(g)] == kFlat) status = worse(status, SignStatus::Degenerate);
-      }
-      if (status == SignStatus::Defined) {
-        // Every edge here is manifold: walk the fan across edges at v; a pinched vertex (two
-        // fans touching) returns to the start before visiting every incident face.
-        const std::int32_t start = incident[static_cast<std::size_t>(begin)];
-        std::int32_t g = start;
-        int k = corner_of(g, static_cast<std::int32_t>(v));
-        std::int64_t steps = 0;
-        std::int32_t came_from = -1;
-        do {
-          // The two edges of g at v are k (v -> next) and k+2 (prev -> v); leave by the one that
-          // does not lead back to came_from.
-          std::int32_t next = d.neighbour[static_cast<std::size_t>(3 * g + k)];
-          if (next == came_from && steps > 0) next = d.neighbour[static_cast<std::size_t>(3 * g + (k + 2) % 3)];
-          came_from = g;
-          g = next;
-          k = corner_of(g, static_cast<std::int32_t>(v));
-          ++steps;
-        } while (g != start && steps <= end - begin);
-        if (steps != end - begin) status = SignStatus::NonManifold;
-      }
-      d.vertex_status[static_cast<std::size_t>(v)] = status;
-    }
-  });
-
   // Orientation: the signed volume, in fixed blocks summed in order (the same bits for any
   // thread count). Positive when the faces point out of the volume they enclose.
   {
@@ -1404,6 +1368,39 @@ void SurfaceIndex::Impl::prepare_signs() {
     for (const double p : partial) volume += p;
     d.signed_volume_mm3 = volume / 6;
   }
+}
+
+SignStatus SurfaceIndex::Impl::vertex_status(std::int32_t v) const {
+  const SignData& d = sign;
+  const auto begin = d.offset[static_cast<std::size_t>(v)], end = d.offset[static_cast<std::size_t>(v) + 1];
+  if (begin == end) return SignStatus::Degenerate;  // unreferenced, or only in repeated-index faces
+  SignStatus status = SignStatus::Defined;
+  for (auto i = begin; i < end; ++i) {
+    const std::int32_t g = d.incident[static_cast<std::size_t>(i)];
+    const int k = corner_of(g, v);
+    status = worse(status, d.edge_status[static_cast<std::size_t>(3 * g + k)]);
+    status = worse(status, d.edge_status[static_cast<std::size_t>(3 * g + (k + 2) % 3)]);
+    if (kind[static_cast<std::size_t>(g)] == kFlat) status = worse(status, SignStatus::Degenerate);
+  }
+  if (status != SignStatus::Defined) return status;
+  // Every edge here is manifold: walk the fan across edges at v; a pinched vertex (two fans
+  // touching) returns to the start before visiting every incident face.
+  const std::int32_t start = d.incident[static_cast<std::size_t>(begin)];
+  std::int32_t g = start;
+  int k = corner_of(g, v);
+  std::int64_t steps = 0;
+  std::int32_t came_from = -1;
+  do {
+    // The two edges of g at v are k (v -> next) and k+2 (prev -> v); leave by the one that does
+    // not lead back to came_from.
+    std::int32_t next = d.neighbour[static_cast<std::size_t>(3 * g + k)];
+    if (next == came_from && steps > 0) next = d.neighbour[static_cast<std::size_t>(3 * g + (k + 2) % 3)];
+    came_from = g;
+    g = next;
+    k = corner_of(g, v);
+    ++steps;
+  } while (g != start && steps <= end - begin);
+  return steps == end - begin ? SignStatus::Defined : SignStatus::NonManifold;
 }
 
 SignStatus SurfaceIndex::Impl::sign_normal(std::int32_t f, ClosestFeature feature, Vec3& normal) const {
@@ -1428,9 +1425,8 @@ SignStatus SurfaceIndex::Impl::sign_normal(std::int32_t f, ClosestFeature featur
     return SignStatus::Defined;
   }
   const std::int32_t v = F(f, code - static_cast<int>(ClosestFeature::Vertex0));
-  if (sign.vertex_status[static_cast<std::size_t>(v)] != SignStatus::Defined) {
-    return sign.vertex_status[static_cast<std::size_t>(v)];
-  }
+  const SignStatus status = vertex_status(v);
+  if (status != SignStatus::Defined) return status;
   normal = vertex_normal(v);
   return SignStatus::Defined;
 }
@@ -1842,7 +1838,11 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
             offered.add(nearest);
           }
         }
-        descend(b, q[s], m.geom, m.sign, offered);
+        // The walk pays off near the surface only: a query still farther than a jump (an outlier)
+        // goes to the searches below with the seed's distance, which they shrink themselves
+        // (the 33k outliers of the paper-scale scan, 1-10 mm off: 0.32 s with the walk, 0.25 s
+        // without).
+        if (b.dist_sq <= jump_sq) descend(b, q[s], m.geom, m.sign, offered);
         if (b.face < 0) {
           // Cannot happen (the face curve always offers a face): fail loudly, not wrongly.
           throw DependencyError("metrics::SurfaceIndex::closest: no candidate face for query row " + std::to_string(row[s]));
