@@ -436,9 +436,47 @@ constexpr double kBoundRel = 1e-10;
 typedef double Double8 __attribute__((vector_size(64)));
 typedef std::int64_t Int8 __attribute__((vector_size(64)));
 
+// Lane-wise square roots in place (GCC vectors have no operator for them), per instruction set;
+// by reference, as a vector argument of 64 bytes would change the ABI of the baseline build.
+// (Avx512::sqrt cannot be always_inline into the target-less template; it is inlined once the
+// template is, into plane_setup_avx512.)
+struct Avx512 {
+  // The first lane holding the smallest value (the one the scalar loop of Baseline finds).
+  __attribute__((target("avx512f"))) static std::size_t first_smallest(const Double8& x) {
+    // The minimum in every lane: halves, quarters, then pairs swapped (x holds no NaN). (GCC's
+    // vector operations: its unmasked AVX-512 intrinsics read an undefined vector and warn.)
+    Double8 m = x;
+    for (const Int8 swap : {Int8{4, 5, 6, 7, 0, 1, 2, 3}, Int8{2, 3, 0, 1, 6, 7, 4, 5}, Int8{1, 0, 3, 2, 5, 4, 7, 6}}) {
+      const Double8 other = __builtin_shuffle(m, swap);
+      m = other < m ? other : m;
+    }
+    const __mmask8 at = _mm512_cmp_pd_mask(reinterpret_cast<__m512d>(x), reinterpret_cast<__m512d>(m), _CMP_EQ_OQ);
+    return at == 0 ? 0 : static_cast<std::size_t>(__builtin_ctz(at));
+  }
+  __attribute__((target("avx512f"))) static void sqrt(Double8& x) {
+    // (The masked form: GCC's _mm512_sqrt_pd reads an undefined vector and warns about it.)
+    const auto v = reinterpret_cast<__m512d>(x);
+    x = reinterpret_cast<Double8>(_mm512_mask_sqrt_pd(v, static_cast<__mmask8>(0xFF), v));
+  }
+};
+struct Baseline {
+  __attribute__((always_inline)) static std::size_t first_smallest(const Double8& x) {
+    std::size_t best = 0;
+    for (int k = 1; k < 8; ++k) best = x[k] < x[best] ? static_cast<std::size_t>(k) : best;
+    return best;
+  }
+  __attribute__((always_inline)) static void sqrt(Double8& x) {
+    __m128d part[4];
+    std::memcpy(part, &x, sizeof x);
+    for (__m128d& v : part) v = _mm_sqrt_pd(v);
+    std::memcpy(&x, part, sizeof x);
+  }
+};
+
 // lb² of the triangles [0, n) (n a multiple of 8) into out, and the index of the smallest; plain
 // GCC vectors, compiled once for AVX-512 (eight lanes) and once for the x86-64 baseline (SSE2,
 // as pairs) and picked at run time. Any index of a smallest bound is fine (see nearest()).
+template <class Isa>
 __attribute__((always_inline)) inline std::size_t plane_bounds_body(const double* plane, std::size_t stride,
                                                                     std::size_t n, const Vec3& p, double* out) {
   const Double8 zero = {};
@@ -466,30 +504,8 @@ __attribute__((always_inline)) inline std::size_t plane_bounds_body(const double
     smallest = less ? lb_sq : smallest;
     smallest_at = less ? at : smallest_at;
   }
-  std::size_t best = 0;
-  for (int k = 1; k < 8; ++k) best = smallest[k] < smallest[best] ? static_cast<std::size_t>(k) : best;
-  return static_cast<std::size_t>(smallest_at[best]);
+  return static_cast<std::size_t>(smallest_at[Isa::first_smallest(smallest)]);
 }
-
-// Lane-wise square roots in place (GCC vectors have no operator for them), per instruction set;
-// by reference, as a vector argument of 64 bytes would change the ABI of the baseline build.
-// (Avx512::sqrt cannot be always_inline into the target-less template; it is inlined once the
-// template is, into plane_setup_avx512.)
-struct Avx512 {
-  __attribute__((target("avx512f"))) static void sqrt(Double8& x) {
-    // (The masked form: GCC's _mm512_sqrt_pd reads an undefined vector and warns about it.)
-    const auto v = reinterpret_cast<__m512d>(x);
-    x = reinterpret_cast<Double8>(_mm512_mask_sqrt_pd(v, static_cast<__mmask8>(0xFF), v));
-  }
-};
-struct Baseline {
-  __attribute__((always_inline)) static void sqrt(Double8& x) {
-    __m128d part[4];
-    std::memcpy(part, &x, sizeof x);
-    for (__m128d& v : part) v = _mm_sqrt_pd(v);
-    std::memcpy(&x, part, sizeof x);
-  }
-};
 
 // The four bounding planes (see above) of the triangles [0, n) (n a multiple of 8), eight at a
 // time, into kPlaneRows rows of `stride`. corner: nine rows of `stride`, the x, y, z of corners 0,
@@ -560,10 +576,10 @@ __attribute__((always_inline)) inline void plane_setup_body(const double* corner
 
 __attribute__((target("avx512f"))) std::size_t plane_bounds_avx512(const double* plane, std::size_t stride,
                                                                    std::size_t n, const Vec3& p, double* out) {
-  return plane_bounds_body(plane, stride, n, p, out);
+  return plane_bounds_body<Avx512>(plane, stride, n, p, out);
 }
 std::size_t plane_bounds_baseline(const double* plane, std::size_t stride, std::size_t n, const Vec3& p, double* out) {
-  return plane_bounds_body(plane, stride, n, p, out);
+  return plane_bounds_body<Baseline>(plane, stride, n, p, out);
 }
 __attribute__((target("avx512f"))) void plane_setup_avx512(const double* corner, const std::int64_t* regular,
                                                            std::size_t stride, std::size_t n, double* plane) {
