@@ -1581,8 +1581,9 @@ SurfaceIndex::SurfaceIndex(const TriMesh& mesh) : impl_(std::make_unique<Impl>()
   build_grid(m.geom, lo - m.centre_mm, hi - m.centre_mm, mean_edge_mm, m.mesh_radius_mm);
 
   // Embree's BVH over the occupied cubes, one user primitive each, boxed by cube_bounds: it
-  // serves the far queries (closest()); the grid answers the others.
-  rtcSetSceneBuildQuality(m.scene.get(), RTC_BUILD_QUALITY_HIGH);
+  // serves the far queries (closest()); the grid answers the others. LOW (Embree's Morton
+  // builder): 0.05 s less than HIGH at 6.7M points, and the far queries are as fast.
+  rtcSetSceneBuildQuality(m.scene.get(), RTC_BUILD_QUALITY_LOW);
   RTCGeometry geometry = rtcNewGeometry(m.device.get(), RTC_GEOMETRY_TYPE_USER);
   m.throw_if_failed("creating a user geometry");
   rtcSetGeometryUserPrimitiveCount(geometry, static_cast<unsigned int>(m.geom.grid.n_cubes()));
