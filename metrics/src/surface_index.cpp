@@ -1104,8 +1104,9 @@ inline float culling_radius(double distance_mm, double margin_mm) {
 // search sphere; each cube gives a lower bound L (the distance to its box) on the distance to
 // the triangle points inside it, and an upper bound U on the distance to the mesh (the
 // distance to a vertex of one of its core triangles). The sphere shrinks to the smallest upper bound so far, and every
-// proposed cube with L <= that bound is kept. Phase 2 (far_search) offers the kept cubes' core
-// triangles in ascending L and stops at the first L beyond the best distance. Exact: the closest
+// proposed cube with L <= that bound is kept. Phase 2 (far_search) visits the kept cubes in
+// ascending L, offers each one's core triangles whose plane bound allows them to beat or tie the
+// best (CellCandidates), and stops at the first L beyond the best distance. Exact: the closest
 // triangle T has its closest point x in some cube C (core: T), with L(C) <= |q - x| <= every
 // upper bound; C's box contains x, so Embree proposes C (the sphere is never smaller than an
 // upper bound, widened by culling_radius), it is kept, and reached before the stop.
@@ -1158,39 +1159,6 @@ bool far_callback(RTCPointQueryFunctionArguments* args) {
   return false;
 }
 
-// The exact answer for q given a candidate b (its distance is the first upper bound).
-void far_search(RTCScene scene, const Geometry& g, const Vec3& q, double mesh_radius_mm, Best& b,
-                std::vector<std::pair<double, std::int32_t>>& kept) {
-  const Grid& grid = g.grid;
-  FarQuery fq;
-  fq.grid = &grid;
-  fq.q = q;
-  fq.margin_mm = kMarginRel * (q.norm() + mesh_radius_mm);
-  fq.upper_sq = b.dist_sq;
-  fq.radius_mm = mesh_radius_mm;
-  fq.kept = &kept;
-  kept.clear();
-  RTCPointQuery query;
-  query.x = static_cast<float>(q.x());
-  query.y = static_cast<float>(q.y());
-  query.z = static_cast<float>(q.z());
-  query.time = 0.0f;
-  query.radius = culling_radius(std::sqrt(b.dist_sq), fq.margin_mm);
-  RTCPointQueryContext context;
-  rtcInitPointQueryContext(&context);
-  rtcPointQuery(scene, &query, &context, far_callback, &fq);
-  std::sort(kept.begin(), kept.end());
-  const double slack = kBoundRel * (q.norm() + mesh_radius_mm);
-  for (const auto& [lower_sq, slot] : kept) {
-    const double reach = std::sqrt(b.dist_sq) + slack;
-    if (lower_sq > reach * reach) break;
-    for (auto i = grid.offset[static_cast<std::size_t>(slot)]; i < grid.core_end[static_cast<std::size_t>(slot)]; ++i) {
-      const std::int32_t f = grid.ref[static_cast<std::size_t>(i)];
-      offer(b, q, load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)]);
-    }
-  }
-}
-
 // Embree's box of an occupied cube (see build_grid).
 void cube_bounds(const RTCBoundsFunctionArguments* args) {
   const Geometry& g = *static_cast<const Geometry*>(args->geometryUserPtr);
@@ -1217,10 +1185,11 @@ struct CellCandidates {
   std::vector<std::uint32_t> candidate;  // nearest(): the triangles whose bound is within reach
   std::size_t stride = 0;
 
-  void load(const Geometry& g, std::size_t slot) {
+  // The cube's whole list, or with core_only its core (see Grid).
+  void load(const Geometry& g, std::size_t slot, bool core_only = false) {
     const Grid& grid = g.grid;
     const auto begin = static_cast<std::size_t>(grid.offset[slot]);
-    const auto end = static_cast<std::size_t>(grid.offset[slot + 1]);
+    const auto end = static_cast<std::size_t>(core_only ? grid.core_end[slot] : grid.offset[slot + 1]);
     n_listed = end - begin;
     face = grid.ref.data() + begin;
     stride = (n_listed + 7) & ~std::size_t{7};
@@ -1269,7 +1238,53 @@ struct CellCandidates {
     }
     return b;
   }
+
+  // Offers to b every loaded triangle whose lower bound does not exclude it from beating or
+  // tying b (the same test as in nearest(), against b's distance).
+  void offer_within(const Geometry& g, const Vec3& p, double mesh_radius_mm, Best& b) {
+    if (n_listed == 0) return;
+    (void)kernels.bounds(plane.data(), stride, stride, p, bound.data());
+    const double d = std::sqrt(b.dist_sq) + kBoundRel * (p.norm() + mesh_radius_mm);
+    const std::size_t n_candidates = kernels.candidates(bound.data(), stride, d * d, candidate.data());
+    for (std::size_t k = 0; k < n_candidates; ++k) {
+      const std::int32_t f = face[candidate[k]];
+      offer(b, p, load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)]);
+    }
+  }
 };
+
+// The exact answer for q given a candidate b (its distance is the first upper bound).
+void far_search(RTCScene scene, const Geometry& g, const Vec3& q, double mesh_radius_mm, Best& b,
+                std::vector<std::pair<double, std::int32_t>>& kept, CellCandidates& cell) {
+  const Grid& grid = g.grid;
+  FarQuery fq;
+  fq.grid = &grid;
+  fq.q = q;
+  fq.margin_mm = kMarginRel * (q.norm() + mesh_radius_mm);
+  fq.upper_sq = b.dist_sq;
+  fq.radius_mm = mesh_radius_mm;
+  fq.kept = &kept;
+  kept.clear();
+  RTCPointQuery query;
+  query.x = static_cast<float>(q.x());
+  query.y = static_cast<float>(q.y());
+  query.z = static_cast<float>(q.z());
+  query.time = 0.0f;
+  query.radius = culling_radius(std::sqrt(b.dist_sq), fq.margin_mm);
+  RTCPointQueryContext context;
+  rtcInitPointQueryContext(&context);
+  rtcPointQuery(scene, &query, &context, far_callback, &fq);
+  std::sort(kept.begin(), kept.end());
+  const double slack = kBoundRel * (q.norm() + mesh_radius_mm);
+  for (const auto& [lower_sq, slot] : kept) {
+    const double reach = std::sqrt(b.dist_sq) + slack;
+    if (lower_sq > reach * reach) break;
+    // The cube's core triangles with their plane bounds, as the certificate does: a far query
+    // sees a cube's ~40 core triangles at nearly the same distance, and the bounds leave 2-3.
+    cell.load(g, static_cast<std::size_t>(slot), true);
+    cell.offer_within(g, q, mesh_radius_mm, b);
+  }
+}
 
 }  // namespace
 
@@ -1738,6 +1753,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
     std::vector<std::pair<double, std::int32_t>> kept;  // cubes of a far search
     CellCandidates cell;  // the current certificate cube's triangles
     std::int64_t cached = -1;  // its slot
+    CellCandidates far_cell;  // a far search's cube (core triangles only)
   };
   tbb::enumerable_thread_specific<Scratch> scratch([&] {
     Scratch s;
@@ -1752,6 +1768,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
     s.gathered.reserve(1024);
     s.kept.reserve(1024);
     s.cell.kernels = kernels;
+    s.far_cell.kernels = kernels;
     return s;
   });
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n_chunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
@@ -1889,7 +1906,7 @@ ClosestPoints SurfaceIndex::closest(const Eigen::Ref<const Points3>& queries, co
             }
           }
         } else {
-          far_search(m.scene.get(), m.geom, q[s], m.mesh_radius_mm, b, kept);
+          far_search(m.scene.get(), m.geom, q[s], m.mesh_radius_mm, b, kept, local.far_cell);
         }
         warm_face = b.face;
       }
