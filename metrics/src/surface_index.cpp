@@ -1280,7 +1280,7 @@ void far_search(RTCScene scene, const Geometry& g, const Vec3& q, double mesh_ra
     const double reach = std::sqrt(b.dist_sq) + slack;
     if (lower_sq > reach * reach) break;
     // The cube's core triangles with their plane bounds, as the certificate does: a far query
-    // sees a cube's ~40 core triangles at nearly the same distance, and the bounds leave 2-3.
+    // sees a cube's ~40 core triangles at nearly the same distance, and the bounds leave ~12.
     cell.load(g, static_cast<std::size_t>(slot), true);
     cell.offer_within(g, q, mesh_radius_mm, b);
   }
