@@ -12,8 +12,8 @@
 #     - synthetic scans of it, area-uniform, 35 micron Gaussian noise along the normal, 0.5%
 #       outliers 1-10 mm off, binary float32 PLY with normals: 1M, 6.7M and 20M points.
 #  3. For each scan size, times the whole `osteon distance SCAN MESH --json` process (load,
-#     BVH build, sign setup, queries, statistics; per-phase times from its JSON) and an Open3D
-#     script doing the same job (load mesh and scan, RaycastingScene.add_triangles,
+#     index build with the edge analysis, queries, statistics; per-phase times from its JSON)
+#     and an Open3D script doing the same job (load mesh and scan, RaycastingScene.add_triangles,
 #     compute_distance, which builds the BVH on first use, and the same statistics with numpy),
 #     each under /usr/bin/time -v for wall time and peak memory. Files are read once before,
 #     so both start from the page cache.
@@ -88,7 +88,7 @@ json() { "$python" -c "import json,sys; j=json.load(open(sys.argv[1])); print(ev
 echo "generating the mesh (Loop subdivision of tibia_L_VHF.ply, 3 levels)..." >&2
 "$generate" mesh "$root/fixtures/bones/tibia_L_VHF.ply" 3 "$mesh" >&2
 
-declare -A o_wall o_peak o_query o_build o_total o3_wall o3_peak o3_query o3_total o_load o3_load o_stats o3_stats o_sign o_mean o3_mean
+declare -A o_wall o_peak o_query o_build o_total o3_wall o3_peak o3_query o3_total o_load o3_load o_stats o3_stats o_mean o3_mean
 for n in $sizes; do
   scan="$work/scan_$n.ply"
   echo "generating a scan of $n points..." >&2
@@ -105,7 +105,6 @@ for n in $sizes; do
   o_wall[$n]="$best"; o_peak[$n]="$(peak_mb "$work/ours_time_$n.txt")"
   o_query[$n]="$(json "$work/ours_$n.json" "j['timings_s']['query']")"
   o_build[$n]="$(json "$work/ours_$n.json" "j['timings_s']['build_index']")"
-  o_sign[$n]="$(json "$work/ours_$n.json" "j['timings_s']['sign_setup']")"
   o_load[$n]="$(json "$work/ours_$n.json" "j['timings_s']['load_scan'] + j['timings_s']['load_mesh']")"
   o_stats[$n]="$(json "$work/ours_$n.json" "j['timings_s']['statistics']")"
   o_total[$n]="$(json "$work/ours_$n.json" "j['timings_s']['total']")"
@@ -164,7 +163,6 @@ printf '%-34s %12s %12s %8s\n' "" "osteon" "Open3D 0.16" "ratio"
 ratio() { awk -v a="$1" -v b="$2" 'BEGIN {printf "%.1fx", b / a}'; }
 printf '%-34s %12.2f %12.2f\n' "load mesh + scan [s]" "${o_load[$main]}" "${o3_load[$main]}"
 printf '%-34s %12.2f %12s\n' "build index + edge analysis [s]" "${o_build[$main]}" "(in query)"
-printf '%-34s %12.2f %12s\n' "sign setup (if not in build) [s]" "${o_sign[$main]}" "-"
 printf '%-34s %12.2f %12.2f %8s\n' "query [s] (Open3D: build + query)" "${o_query[$main]}" "${o3_query[$main]}" \
   "$(ratio "$(awk -v a="${o_query[$main]}" -v b="${o_build[$main]}" 'BEGIN {print a + b}')" "${o3_query[$main]}")"
 printf '%-34s %12.2f %12.2f\n' "statistics [s]" "${o_stats[$main]}" "${o3_stats[$main]}"
