@@ -436,8 +436,9 @@ constexpr double kBoundRel = 1e-10;
 typedef double Double8 __attribute__((vector_size(64)));
 typedef std::int64_t Int8 __attribute__((vector_size(64)));
 
-// Lane-wise square roots in place (GCC vectors have no operator for them), per instruction set;
-// by reference, as a vector argument of 64 bytes would change the ABI of the baseline build.
+// Per instruction set: the first lane of the smallest of eight values (plane_bounds_body), and
+// lane-wise square roots in place (GCC vectors have no operator for them); by reference, as a
+// vector argument of 64 bytes would change the ABI of the baseline build.
 // (Avx512::sqrt cannot be always_inline into the target-less template; it is inlined once the
 // template is, into plane_setup_avx512.)
 struct Avx512 {
@@ -1223,19 +1224,10 @@ struct CellCandidates {
   // nearly always the answer, and its distance then leaves only near-ties to test.
   Best nearest(const Geometry& g, const Vec3& p, double mesh_radius_mm) {
     Best b;
-    auto offer_listed = [&](std::size_t t) {
-      const std::int32_t f = face[t];
-      offer(b, p, load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)]);
-    };
     // (The padding's bounds are infinite, so the smallest is a listed triangle; min() is a guard.)
     const std::size_t first = std::min(kernels.bounds(plane.data(), stride, stride, p, bound.data()), n_listed - 1);
-    offer_listed(first);
-    const double d = std::sqrt(b.dist_sq) + kBoundRel * (p.norm() + mesh_radius_mm);
-    const double limit = d * d;
-    const std::size_t n_candidates = kernels.candidates(bound.data(), stride, limit, candidate.data());
-    for (std::size_t k = 0; k < n_candidates; ++k) {
-      if (candidate[k] != first) offer_listed(candidate[k]);
-    }
+    offer_listed(g, p, first, b);
+    offer_candidates(g, p, mesh_radius_mm, b, first);
     return b;
   }
 
@@ -1244,11 +1236,21 @@ struct CellCandidates {
   void offer_within(const Geometry& g, const Vec3& p, double mesh_radius_mm, Best& b) {
     if (n_listed == 0) return;
     (void)kernels.bounds(plane.data(), stride, stride, p, bound.data());
+    offer_candidates(g, p, mesh_radius_mm, b, stride);
+  }
+
+ private:
+  void offer_listed(const Geometry& g, const Vec3& p, std::size_t t, Best& b) const {
+    const std::int32_t f = face[t];
+    offer(b, p, load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)]);
+  }
+  // Offers, after the bounds are computed, every triangle but `skip` whose bound is within b's
+  // distance plus the slack (see kBoundRel).
+  void offer_candidates(const Geometry& g, const Vec3& p, double mesh_radius_mm, Best& b, std::size_t skip) {
     const double d = std::sqrt(b.dist_sq) + kBoundRel * (p.norm() + mesh_radius_mm);
     const std::size_t n_candidates = kernels.candidates(bound.data(), stride, d * d, candidate.data());
     for (std::size_t k = 0; k < n_candidates; ++k) {
-      const std::int32_t f = face[candidate[k]];
-      offer(b, p, load_triangle(g.V, g.F, g.kind, f), f, g.original_face[static_cast<std::size_t>(f)]);
+      if (candidate[k] != skip) offer_listed(g, p, candidate[k], b);
     }
   }
 };
