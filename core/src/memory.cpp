@@ -28,10 +28,11 @@ void prepare_for_writing(void* data, std::size_t bytes) {
   // page. Two threads fault 1 GiB in about half the time of one here (1.2-1.4 s against
   // 0.4-0.6 s on a Firecracker VM whose host had reclaimed the pages).
   constexpr std::uintptr_t kPiece = std::uintptr_t{8} << 20;
-  const std::uintptr_t n_pieces = (last - (first & ~(kPiece - 1)) + kPiece - 1) / kPiece;
+  const std::uintptr_t base = first & ~(kPiece - 1);  // piece k is [base + k kPiece, + kPiece)
+  const std::uintptr_t n_pieces = (last - base + kPiece - 1) / kPiece;
   tbb::parallel_for(std::uintptr_t{0}, n_pieces, [&](std::uintptr_t k) {
-    const std::uintptr_t lo = std::max(first, (first & ~(kPiece - 1)) + k * kPiece);
-    const std::uintptr_t hi = std::min(last, (first & ~(kPiece - 1)) + (k + 1) * kPiece);
+    const std::uintptr_t lo = std::max(first, base + k * kPiece);
+    const std::uintptr_t hi = std::min(last, base + (k + 1) * kPiece);
     if (lo < hi) (void)::madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_POPULATE_WRITE);
   });
 #else

@@ -377,10 +377,14 @@ struct Grid {
     return slot_of_linear(linear(c));
   }
   std::int64_t slot_of_linear(std::int64_t i) const {
+    if (!(occupied[static_cast<std::size_t>(i >> 6)] & (std::uint64_t{1} << (i & 63)))) return -1;
+    return slot_of_rank[rank_of_linear(i)];
+  }
+  // The place of occupied cube i among the occupied cubes in linear order.
+  std::size_t rank_of_linear(std::int64_t i) const {
     const std::uint64_t word = occupied[static_cast<std::size_t>(i >> 6)];
-    const std::uint64_t bit = std::uint64_t{1} << (i & 63);
-    if (!(word & bit)) return -1;
-    return slot_of_rank[static_cast<std::size_t>(rank[static_cast<std::size_t>(i >> 6)] + popcount(word & (bit - 1)))];
+    const std::uint64_t below = (std::uint64_t{1} << (i & 63)) - 1;
+    return static_cast<std::size_t>(rank[static_cast<std::size_t>(i >> 6)] + popcount(word & below));
   }
   // Cube coordinates of x, clamped to [-1, dims] (so that huge or far coordinates stay integers).
   std::int64_t axis_cell(double x, std::size_t k) const {
@@ -780,8 +784,7 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
     }
     break;
   }
-  const std::int64_t n_linear = grid.dims[0] * grid.dims[1] * grid.dims[2];
-  const auto n_words = static_cast<std::size_t>((n_linear + 63) / 64);
+  const std::size_t n_words = grid.occupied.size();
   grid.rank.resize(n_words + 1);
   std::uint32_t n_occupied = 0;
   for (std::size_t w = 0; w < n_words; ++w) {
@@ -839,11 +842,6 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
   // indexed by the cube's rank (its place among the occupied cubes in linear order), which the
   // occupancy bits give at once; the slots (Morton order) come in only once per cube.
   std::vector<std::vector<std::int64_t>> core_at(n_parts), margin_at(n_parts);
-  auto rank_of_linear = [&](std::int64_t i) {
-    const std::uint64_t word = grid.occupied[static_cast<std::size_t>(i >> 6)];
-    const std::uint64_t bit = std::uint64_t{1} << (i & 63);
-    return static_cast<std::size_t>(grid.rank[static_cast<std::size_t>(i >> 6)] + popcount(word & (bit - 1)));
-  };
   tbb::parallel_for(std::size_t{0}, n_parts, [&](std::size_t k) {
     std::vector<std::int64_t>& core_count = core_at[k];
     std::vector<std::int64_t>& margin_count = margin_at[k];
@@ -851,7 +849,7 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
     margin_count.assign(n_slots, 0);
     for_each_ref(
         [&](std::int32_t, std::int64_t i, bool core) {
-          const std::size_t r = rank_of_linear(i);
+          const std::size_t r = grid.rank_of_linear(i);
           ++(core ? core_count[r] : margin_count[r]);
         },
         part_begin(k), part_begin(k + 1));
@@ -894,7 +892,7 @@ void build_grid(Geometry& g, const Vec3& lo, const Vec3& hi, double mean_edge_mm
     std::vector<std::int64_t>& margin_cursor = margin_at[k];
     for_each_ref(
         [&](std::int32_t f, std::int64_t i, bool core) {
-          const std::size_t r = rank_of_linear(i);
+          const std::size_t r = grid.rank_of_linear(i);
           grid.ref[static_cast<std::size_t>((core ? core_cursor[r] : margin_cursor[r])++)] = f;
         },
         part_begin(k), part_begin(k + 1));
